@@ -1,0 +1,124 @@
+"""Quaternion algebra, scalar first: q = [w, x, y, z] (thesis eq 2.1).
+
+Conventions (docs/conventions.md):
+
+* ``q_BN`` is the attitude of the body frame B relative to the inertial frame N
+  (ECI = TEME).
+* Product (thesis eq 2.2): ``q3 = q1 ⊗ q2`` with
+  ``w3 = w1 w2 − v1·v2``, ``v3 = w1 v2 + w2 v1 + v1 × v2``.
+* ``dcm_BN = to_dcm(q_BN)`` is thesis eq 2.7, the matrix that maps N components
+  to B components: ``x_B = dcm_BN @ x_N``.
+* Kinematics (thesis eq 2.14): ``dq/dt = ½ q ⊗ [0, ω_B]``.
+
+The functions work on plain float sequences or numpy arrays of shape (4,);
+those marked *vectorised* also accept (N, 4).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def multiply(q1, q2) -> np.ndarray:
+    """Quaternion product q1 ⊗ q2 (thesis eq 2.2). Vectorised over leading axes."""
+    q1 = np.asarray(q1, dtype=float)
+    q2 = np.asarray(q2, dtype=float)
+    w1, x1, y1, z1 = q1[..., 0], q1[..., 1], q1[..., 2], q1[..., 3]
+    w2, x2, y2, z2 = q2[..., 0], q2[..., 1], q2[..., 2], q2[..., 3]
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        axis=-1,
+    )
+
+
+def conjugate(q) -> np.ndarray:
+    """Conjugate q* = [w, −v] (thesis eq 2.3). Vectorised."""
+    q = np.asarray(q, dtype=float)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def normalize(q) -> np.ndarray:
+    """Unit quaternion q/|q|; raises ValueError for a zero or non-finite q. Vectorised."""
+    q = np.asarray(q, dtype=float)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    if not np.all(np.isfinite(q)) or np.any(n == 0.0):
+        raise ValueError(f"quaternion {q.tolist()} cannot be normalised")
+    return q / n
+
+
+def to_dcm(q) -> np.ndarray:
+    """Direction cosine matrix of thesis eq 2.7 (maps N components to B for q_BN)."""
+    w, x, y, z = (float(c) for c in q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)],
+            [2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)],
+            [2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def to_dcm_array(q) -> np.ndarray:
+    """Vectorised eq 2.7: q of shape (N, 4) → dcm of shape (N, 3, 3)."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    out = np.empty((q.shape[0], 3, 3))
+    out[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    out[:, 0, 1] = 2 * (x * y + w * z)
+    out[:, 0, 2] = 2 * (x * z - w * y)
+    out[:, 1, 0] = 2 * (x * y - w * z)
+    out[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    out[:, 1, 2] = 2 * (y * z + w * x)
+    out[:, 2, 0] = 2 * (x * z + w * y)
+    out[:, 2, 1] = 2 * (y * z - w * x)
+    out[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def rotate_to_body(q_BN, v_N) -> np.ndarray:
+    """Components in B of a vector given in N: v_B = dcm_BN(q_BN) v_N (eq 2.6/2.7)."""
+    return to_dcm(q_BN) @ np.asarray(v_N, dtype=float)
+
+
+def kinematics(q, omega_B) -> np.ndarray:
+    """Quaternion rate dq/dt = ½ Ω(ω) q (thesis eq 2.14) = ½ q ⊗ [0, ω_B]."""
+    w, x, y, z = q
+    p, r, s = omega_B
+    return 0.5 * np.array(
+        [
+            -x * p - y * r - z * s,
+            w * p + y * s - z * r,
+            w * r - x * s + z * p,
+            w * s + x * r - y * p,
+        ]
+    )
+
+
+def error_quaternion(q_d, q) -> np.ndarray:
+    """Error quaternion q_err = conj(q_d) ⊗ q (thesis §3.1). Vectorised."""
+    return multiply(conjugate(q_d), q)
+
+
+def error_angle_rad(q_err) -> np.ndarray | float:
+    """Attitude error angle θ = 2 acos(|w_err|), the shortest rotation (rad). Vectorised."""
+    w = np.clip(np.abs(np.asarray(q_err, dtype=float)[..., 0]), 0.0, 1.0)
+    return 2.0 * np.arccos(w)
+
+
+def from_axis_angle(axis, angle_rad: float) -> np.ndarray:
+    """Unit quaternion of a rotation by angle_rad about axis (thesis eq 2.1)."""
+    a = np.asarray(axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    return np.concatenate([[math.cos(angle_rad / 2)], math.sin(angle_rad / 2) * a])
+
+
+def to_scalar_last(q) -> np.ndarray:
+    """[w, x, y, z] → [x, y, z, w] (the order rerun and SciPy use). Vectorised."""
+    q = np.asarray(q, dtype=float)
+    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)

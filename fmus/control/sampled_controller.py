@@ -1,0 +1,147 @@
+"""The controller structure shared by every law (thesis §3.1, §4.3.2).
+
+At each measurement instant of the duty cycle the controller forms the error
+quaternion q_err = conj(q_d) ⊗ q (§3.1), asks its *law* for a desired torque
+τ_des, converts it to a dipole with eq 3.9, saturates it, and holds it for
+t_on; then it outputs zero for t_off.
+
+A law is any object with ``torque(v_err, omega_BN_B, q_err, b_B_T) -> (tau_des_B, diag)``
+where ``diag`` holds extra diagnostics (e.g. the fuzzy gains).
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..common import quaternion as quat
+from .duty_cycle import DutyCycle
+from .error_vector import ERROR_SIGNS, error_vector
+from .projection import SATURATION_STYLES, dipole_from_torque, saturate
+
+#: Desired attitude of scenario.md (Table 5.1), normalised at use.
+Q_DESIRED_DEFAULT = (0.9679, 0.0, 0.1, -0.2306)
+
+
+def check_finite_vector(name: str, value, size: int) -> np.ndarray:
+    """Return value as a float array of the given size or raise ValueError naming it."""
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.size != size:
+        raise ValueError(f"{name}={list(arr)}: expected {size} components")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}={list(arr)}: must be finite")
+    return arr
+
+
+@dataclass
+class ControllerSettings:
+    """Parameters common to all controllers."""
+
+    q_desired: tuple = Q_DESIRED_DEFAULT
+    t_on_s: float = 50.0
+    t_off_s: float = 20.0
+    m_max_Am2: float = 0.04
+    saturation: str = "clip"
+    error_sign: str = "shortest"
+
+    def validate(self) -> None:
+        q = check_finite_vector("q_desired", self.q_desired, 4)
+        if np.linalg.norm(q) < 1e-6:
+            raise ValueError(f"q_desired={list(q)}: must be a non-zero quaternion")
+        DutyCycle(float(self.t_on_s), float(self.t_off_s))
+        if not (math.isfinite(self.m_max_Am2) and self.m_max_Am2 > 0):
+            raise ValueError(f"m_max_Am2={self.m_max_Am2!r}: must be > 0 A m²")
+        if self.saturation not in SATURATION_STYLES:
+            raise ValueError(f"saturation={self.saturation!r}: must be one of {SATURATION_STYLES}")
+        if self.error_sign not in ERROR_SIGNS:
+            raise ValueError(f"error_sign={self.error_sign!r}: must be one of {ERROR_SIGNS}")
+
+
+@dataclass
+class _State:
+    last_cycle: int = -1
+    m_on_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    m_cmd_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    q_err: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+    theta_err_deg: float = 0.0
+    tau_des_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    diag: dict = field(default_factory=dict)
+    t_next_switch_s: float = 0.0
+    zero_field: bool = False
+    t_measured_s: float = float("nan")
+    measured_inputs: np.ndarray = field(default_factory=lambda: np.zeros(10))
+
+
+class SampledController:
+    """Duty-cycled magnetic attitude controller around a torque law."""
+
+    def __init__(self, law, settings: ControllerSettings):
+        settings.validate()
+        self.law = law
+        self.settings = settings
+        self.q_d = quat.normalize(settings.q_desired)
+        self.cycle = DutyCycle(float(settings.t_on_s), float(settings.t_off_s))
+        self.state = _State()
+        self.state.t_next_switch_s = 0.0
+
+    # -- time advance -------------------------------------------------------
+    def sample(self, t_s: float, q_BN, omega_BN_B, b_B_T) -> None:
+        """Update the held command for time t from the inputs valid at t.
+
+        A measurement is taken at the first call at or after each cycle's
+        nominal start. While time stays at that measurement instant, new inputs
+        (a master that sets fresher values at the same instant) redo it; once
+        time has moved on, the held dipole is final. Idempotent for a given
+        (t, inputs).
+        """
+        q = check_finite_vector("q_BN", q_BN, 4)
+        w = check_finite_vector("omega_BN_B", omega_BN_B, 3)
+        b = check_finite_vector("b_B", b_B_T, 3)
+        s = self.state
+        k = self.cycle.cycle_index(t_s)
+        inputs = np.concatenate([q, w, b])
+        same_instant = s.t_measured_s == t_s and not np.array_equal(inputs, s.measured_inputs)
+        if k != s.last_cycle or same_instant:
+            self._measure(q, w, b)
+            s.last_cycle = k
+            s.t_measured_s = t_s
+            s.measured_inputs = inputs
+        s.m_cmd_B = s.m_on_B.copy() if self.cycle.is_on(t_s) else np.zeros(3)
+        s.t_next_switch_s = self.cycle.next_switch_s(t_s)
+
+    def _measure(self, q, w, b) -> None:
+        s = self.state
+        q_err = quat.error_quaternion(self.q_d, quat.normalize(q))
+        v_err = error_vector(q_err, self.settings.error_sign)
+        tau_des, diag = self.law.torque(v_err, w, q_err, b)
+        s.zero_field = not np.any(b)
+        m = dipole_from_torque(tau_des, b)
+        s.m_on_B = saturate(m, self.settings.m_max_Am2, self.settings.saturation)
+        s.q_err = q_err
+        s.theta_err_deg = math.degrees(float(quat.error_angle_rad(q_err)))
+        s.tau_des_B = np.asarray(tau_des, dtype=float)
+        s.diag = dict(diag)
+
+    # -- outputs and state ------------------------------------------------------
+    def outputs(self) -> dict:
+        s = self.state
+        out = {
+            "m_cmd_B": s.m_cmd_B.copy(),
+            "q_err": s.q_err.copy(),
+            "theta_err_deg": s.theta_err_deg,
+            "tau_des_B": s.tau_des_B.copy(),
+            "t_next_switch_s": s.t_next_switch_s,
+        }
+        out.update(s.diag)
+        return out
+
+    def get_state(self) -> _State:
+        return copy.deepcopy(self.state)
+
+    def set_state(self, state: _State) -> None:
+        self.state = copy.deepcopy(state)
+
+    def reset(self) -> None:
+        self.state = _State()

@@ -1,0 +1,142 @@
+"""FMU wrapper shared by the three controller FMUs (no control logic here).
+
+Sampling semantics (docs/fmu_semantics.md): the dipole output at a
+communication point t is the value held over [t, next point). It depends on the
+inputs set at t when t is a measurement instant, so a master reads the plant,
+sets these inputs, then reads the dipole (Gauss–Seidel, controller first). A
+get after a set re-samples; ``do_step(t, h)`` finalises the sample at t and
+advances the duty cycle to t + h.
+"""
+from __future__ import annotations
+
+from pythonfmu import Fmi2Causality
+from pythonfmu.enums import Fmi2Status
+
+from ..common.slave_base import CubeSatSlave, ModelInputError
+from .sampled_controller import Q_DESIRED_DEFAULT, ControllerSettings
+
+INPUTS = (("q_BN", 4, "1", "measured attitude of the body frame relative to ECI (TEME), scalar first",
+           (1.0, 0.0, 0.0, 0.0)),
+          ("omega_BN_B", 3, "rad/s", "measured body rate relative to ECI, body axes", (0.0, 0.0, 0.0)),
+          ("b_B", 3, "T", "measured geomagnetic field, body axes", (0.0, 0.0, 0.0)))
+
+
+class ControllerSlave(CubeSatSlave):
+    """Registers the common controller interface; subclasses add their gains."""
+
+    default_t_on_s = 50.0
+    default_t_off_s = 20.0
+    #: False when the law carries its own timing (the fuzzy genome)
+    timing_parameters = True
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.time = 0.0
+        self.controller = None
+        self._zero_field_warned = False
+        self._dirty = True
+        out = Fmi2Causality.output
+        par = Fmi2Causality.parameter
+        for prefix, n, unit, desc, start in INPUTS:
+            self.add_vector(prefix, unit, desc, Fmi2Causality.input, start)
+        self.add_vector("m_cmd_B", "A.m2", "commanded magnetorquer dipole, body axes (held over the step)", out,
+                        (0.0, 0.0, 0.0))
+        self.add_vector("q_err", "1", "error quaternion conj(q_d) ⊗ q at the last measurement", out,
+                        (1.0, 0.0, 0.0, 0.0))
+        self.add_real("theta_err_deg", "deg", "attitude error angle 2 acos(|w_err|) at the last measurement", out)
+        self.add_vector("tau_des_B", "N.m", "desired torque of the control law at the last measurement", out,
+                        (0.0, 0.0, 0.0))
+        self.add_real("t_next_switch_s", "s", "next duty-cycle switching instant", out)
+        self.add_vector("q_d", "1", "desired attitude relative to ECI (TEME), scalar first", par, Q_DESIRED_DEFAULT)
+        if self.timing_parameters:
+            self.add_real("t_on_s", "s", "actuation time per cycle", par, self.default_t_on_s)
+            self.add_real("t_off_s", "s", "measurement (torquers off) time per cycle", par, self.default_t_off_s)
+        self.add_real("m_max_Am2", "A.m2", "magnetorquer limit per axis", par, 0.04)
+        self.add_string("saturation", "dipole saturation: 'clip' per axis or 'scale' the vector", "clip")
+        self.add_string("error_sign", "attitude error vector: 'shortest' flips v_err when w_err<0, 'raw' does not",
+                        "shortest")
+        self.add_law_parameters()
+
+    # -- to be provided by each controller -------------------------------------
+    def add_law_parameters(self):
+        raise NotImplementedError
+
+    def make_controller(self, settings: ControllerSettings):
+        raise NotImplementedError
+
+    def extra_outputs(self, outputs: dict):
+        """Copy law-specific diagnostics (e.g. fuzzy gains) into self.values."""
+
+    # -- lifecycle ----------------------------------------------------------------
+    def timing(self):
+        """(t_on_s, t_off_s) of the duty cycle."""
+        return self.values["t_on_s"], self.values["t_off_s"]
+
+    def settings(self) -> ControllerSettings:
+        v = self.values
+        t_on, t_off = self.timing()
+        return ControllerSettings(
+            q_desired=tuple(self.vector("q_d", 4)),
+            t_on_s=t_on,
+            t_off_s=t_off,
+            m_max_Am2=v["m_max_Am2"],
+            saturation=v["saturation"],
+            error_sign=v["error_sign"],
+        )
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.time = float(start_time)
+
+    def exit_initialization_mode(self):
+        self.guarded(self._initialise)
+
+    def _initialise(self):
+        self.prepare_law()
+        self.controller = self.make_controller(self.settings())
+        self._sample()
+
+    def prepare_law(self):
+        """Hook: parse law parameters before the settings are read (fuzzy: the genome)."""
+
+    def _inputs(self):
+        return self.vector("q_BN", 4), self.vector("omega_BN_B", 3), self.vector("b_B", 3)
+
+    def _sample(self):
+        self.controller.sample(self.time, *self._inputs())
+        out = self.controller.outputs()
+        self.set_vector("m_cmd_B", out["m_cmd_B"])
+        self.set_vector("q_err", out["q_err"])
+        self.values["theta_err_deg"] = out["theta_err_deg"]
+        self.set_vector("tau_des_B", out["tau_des_B"])
+        self.values["t_next_switch_s"] = out["t_next_switch_s"]
+        self.extra_outputs(out)
+        if self.controller.state.zero_field and not self._zero_field_warned:
+            self._zero_field_warned = True
+            self.log(f"{self.instance_name}: b_B = 0 at t = {self.time} s (no field measured yet): "
+                     "dipole set to zero", Fmi2Status.warning)
+
+    def after_set(self, name):
+        self._dirty = True
+
+    def before_get(self):
+        if self._dirty and self.controller is not None and not self.failed:
+            self._dirty = False
+            try:
+                self._sample()
+            except ValueError:
+                pass  # reported by the next do_step with fmi2Error
+
+    def do_step(self, current_time, step_size):
+        return self.guarded(self._do_step, current_time, step_size)
+
+    def _do_step(self, current_time, step_size):
+        if self.controller is None:
+            raise ModelInputError("do_step called before initialisation")
+        if not step_size > 0.0:
+            raise ModelInputError(f"step_size={step_size!r}: must be > 0 s")
+        self.time = float(current_time)
+        self._sample()
+        self.time = float(current_time) + float(step_size)
+        self._sample()
+        self._dirty = False
+        return True

@@ -1,0 +1,59 @@
+"""Fuzzy gain-scheduled PD controller FMU (thesis §4.3, §5.3.6). Thin wrapper; law in law.py."""
+from __future__ import annotations
+
+from pythonfmu import Fmi2Causality
+from pythonfmu.default_experiment import DefaultExperiment
+
+from ..control.sampled_controller import SampledController
+from ..control.slave import ControllerSlave
+from ..controller_pd.law import INERTIA_DEFAULT
+from .law import FuzzyLaw, design_from
+from .thesis_data import THESIS_GENOMES
+
+
+class CubeSatFuzzyController(ControllerSlave):
+    """Duty-cycled PD whose P and D are scheduled by two Mamdani FIS tuned by a genetic algorithm."""
+
+    author = "cubesat-fmi contributors"
+    description = ("Fuzzy gain-scheduled PD magnetic attitude controller (Walker 2013, §4.3): two Mamdani FIS "
+                   "(eqs 4.1-4.2) schedule P and D of eq 3.6; timing and FIS from a 222-digit genome (Table 4.3)")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=36000.0, step_size=10.0)
+    timing_parameters = False
+
+    def add_law_parameters(self):
+        par = Fmi2Causality.parameter
+        self.add_string("genome", "222-digit genome of Table 4.3 (timing, membership functions, gains, rules); "
+                        "default: the thesis's generation-90 design", THESIS_GENOMES[90])
+        self.add_string("design_json", "JSON controller description (overrides genome when not empty)", "")
+        self.add_string("centroid", "defuzzification: 'sampled' (MATLAB-style, centroid_points) or 'exact'",
+                        "sampled")
+        self.add_real("centroid_points", "1", "points of the sampled centroid over [-0.5, 1.5]", par, 181.0)
+        self.add_vector("inertia", "kg.m2", "principal moments of inertia used by the law", par, INERTIA_DEFAULT)
+        self.add_real("gain_P", "1/s2", "scheduled proportional gain P at the last measurement",
+                      Fmi2Causality.output)
+        self.add_real("gain_D", "1/s", "scheduled derivative gain D at the last measurement",
+                      Fmi2Causality.output)
+        self.add_real("t_on_design_s", "s", "actuation time of the design (from the genome)",
+                      Fmi2Causality.output)
+        self.add_real("t_off_design_s", "s", "measurement time of the design (from the genome)",
+                      Fmi2Causality.output)
+
+    def prepare_law(self):
+        self.design = design_from(self.values["genome"], self.values["design_json"])
+        self.values["t_on_design_s"] = float(self.design.t_on_s)
+        self.values["t_off_design_s"] = float(self.design.t_off_s)
+
+    def timing(self):
+        return float(self.design.t_on_s), float(self.design.t_off_s)
+
+    def make_controller(self, settings):
+        v = self.values
+        n = v["centroid_points"]
+        if not (n >= 3 and float(n).is_integer()):
+            raise ValueError(f"centroid_points={n!r}: must be an integer ≥ 3")
+        law = FuzzyLaw(self.design, tuple(self.vector("inertia", 3)), v["centroid"], int(n))
+        return SampledController(law, settings)
+
+    def extra_outputs(self, outputs):
+        self.values["gain_P"] = float(outputs.get("gain_P", 0.0))
+        self.values["gain_D"] = float(outputs.get("gain_D", 0.0))

@@ -1,0 +1,28 @@
+"""Simple PD controller FMU (thesis eq 3.6, §5.1.6). Thin wrapper; law in law.py."""
+from __future__ import annotations
+
+from pythonfmu import Fmi2Causality
+from pythonfmu.default_experiment import DefaultExperiment
+
+from ..control.sampled_controller import SampledController
+from ..control.slave import ControllerSlave
+from .law import INERTIA_DEFAULT, PDLaw
+
+
+class CubeSatPDController(ControllerSlave):
+    """Duty-cycled Simple PD: τ_des = −(P·I·v_err + D·I·ω), M = B × τ_des/|B|² (eqs 3.6, 3.9)."""
+
+    author = "cubesat-fmi contributors"
+    description = "Simple PD magnetic attitude controller (Walker 2013, eq 3.6) with actuation/measurement duty cycle"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=36000.0, step_size=10.0)
+
+    def add_law_parameters(self):
+        par = Fmi2Causality.parameter
+        self.add_real("P", "1/s2", "proportional gain of eq 3.6", par, 1e-5)
+        self.add_real("D", "1/s", "derivative gain of eq 3.6", par, 8e-3)
+        self.add_vector("inertia", "kg.m2", "principal moments of inertia used by the law", par, INERTIA_DEFAULT)
+
+    def make_controller(self, settings):
+        v = self.values
+        law = PDLaw(v["P"], v["D"], tuple(self.vector("inertia", 3)))
+        return SampledController(law, settings)

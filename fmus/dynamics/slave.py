@@ -1,0 +1,120 @@
+"""Spacecraft-and-environment dynamics FMU. Thin wrapper around plant.py (no physics here)."""
+from __future__ import annotations
+
+from pythonfmu import Fmi2Causality
+from pythonfmu.default_experiment import DefaultExperiment
+
+from ..common.slave_base import CubeSatSlave, ModelInputError
+from .plant import CubeSatPlant, PlantParameters
+
+_PAR = Fmi2Causality.parameter
+_OUT = Fmi2Causality.output
+
+#: (FMU prefix, plant.outputs() key, unit, description, size)
+OUTPUTS = (
+    ("q_BN", "q_BN", "1", "attitude of the body frame relative to ECI (TEME), scalar first", 4),
+    ("omega_BN_B", "omega_BN_B", "rad/s", "body angular rate relative to ECI, body axes", 3),
+    ("b_B", "b_B_T", "T", "geomagnetic field (IGRF), body axes", 3),
+    ("r_N", "r_N_m", "m", "spacecraft position, ECI (TEME)", 3),
+    ("v_N", "v_N_mps", "m/s", "spacecraft velocity, ECI (TEME)", 3),
+    ("tau_mag_B", "tau_mag_B", "N.m", "magnetorquer torque M x B (eq 2.18), body axes", 3),
+    ("tau_gg_B", "tau_gg_B", "N.m", "gravity-gradient torque (eq 2.23), body axes", 3),
+    ("tau_aero_B", "tau_aero_B", "N.m", "aerodynamic drag torque (eq 2.21), body axes", 3),
+    ("tau_srp_B", "tau_srp_B", "N.m", "solar radiation pressure torque (eq 2.22), body axes", 3),
+)
+SCALAR_OUTPUTS = (
+    ("lat_deg", "deg", "geocentric latitude"),
+    ("lon_deg", "deg", "longitude (east, ECEF)"),
+    ("alt_m", "m", "altitude above the spherical Earth"),
+)
+
+
+class CubeSatDynamics(CubeSatSlave):
+    """1U CubeSat rigid body in an SGP4 orbit with IGRF field and disturbance torques (thesis ch. 2)."""
+
+    author = "cubesat-fmi contributors"
+    description = ("CubeSat attitude dynamics and environment (Walker 2013 ch. 2): rigid body eq 2.17, "
+                   "quaternion kinematics eq 2.14, SGP4 orbit, IGRF field, magnetic, gravity-gradient, "
+                   "aerodynamic and solar torques")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=36000.0, step_size=10.0)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.plant = None
+        self.time = 0.0
+        d = PlantParameters()
+        self.add_vector("m_cmd_B", "A.m2", "commanded magnetorquer dipole, body axes (clipped at m_max_Am2)",
+                        Fmi2Causality.input, (0.0, 0.0, 0.0))
+        for prefix, _, unit, desc, n in OUTPUTS:
+            self.add_vector(prefix, unit, desc, _OUT, (1.0, 0.0, 0.0, 0.0) if n == 4 else (0.0,) * n)
+        for name, unit, desc in SCALAR_OUTPUTS:
+            self.add_real(name, unit, desc, _OUT)
+        self.add_vector("inertia_B", "kg.m2", "principal moments of inertia Ix, Iy, Iz", _PAR, d.inertia_B_kgm2)
+        self.add_vector("q0_BN", "1", "initial attitude relative to ECI (TEME), scalar first (normalised)", _PAR,
+                        d.q0_BN)
+        self.add_vector("omega0_BN_B", "rad/s", "initial body rate, body axes", _PAR, d.omega0_BN_B_radps)
+        self.add_string("tle_line1", "TLE line 1 (SGP4 orbit)", d.tle_line1)
+        self.add_string("tle_line2", "TLE line 2 (SGP4 orbit)", d.tle_line2)
+        self.add_string("start_epoch", "UTC instant of simulation time 0, ISO-8601", d.start_epoch)
+        self.add_boolean("gravity_gradient", "gravity-gradient torque on", d.gravity_gradient)
+        self.add_boolean("aero", "aerodynamic drag torque on", d.aero)
+        self.add_boolean("solar", "solar radiation pressure torque on", d.solar)
+        self.add_real("rho_kgpm3", "kg/m3", "atmospheric density (constant)", _PAR, d.rho_kgpm3)
+        self.add_real("drag_coefficient", "1", "drag coefficient C_D of every face", _PAR, d.drag_coefficient)
+        self.add_vector("face_area_B", "m2", "face area normal to each body axis", _PAR, d.face_area_B_m2)
+        self.add_vector("cp_offset_B", "m", "centre-of-pressure offset from the centre of mass, body axes", _PAR,
+                        d.cp_offset_B_m)
+        self.add_real("m_max_Am2", "A.m2", "magnetorquer limit per axis", _PAR, d.m_max_Am2)
+        self.add_real("max_step_s", "s", "largest internal RK4 step", _PAR, d.max_step_s)
+
+    def parameters(self) -> PlantParameters:
+        v = self.values
+        return PlantParameters(
+            inertia_B_kgm2=tuple(self.vector("inertia_B", 3)),
+            q0_BN=tuple(self.vector("q0_BN", 4)),
+            omega0_BN_B_radps=tuple(self.vector("omega0_BN_B", 3)),
+            tle_line1=v["tle_line1"],
+            tle_line2=v["tle_line2"],
+            start_epoch=v["start_epoch"],
+            gravity_gradient=bool(v["gravity_gradient"]),
+            aero=bool(v["aero"]),
+            solar=bool(v["solar"]),
+            rho_kgpm3=v["rho_kgpm3"],
+            drag_coefficient=v["drag_coefficient"],
+            face_area_B_m2=tuple(self.vector("face_area_B", 3)),
+            cp_offset_B_m=tuple(self.vector("cp_offset_B", 3)),
+            m_max_Am2=v["m_max_Am2"],
+            max_step_s=v["max_step_s"],
+        )
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.time = float(start_time)
+
+    def exit_initialization_mode(self):
+        self.guarded(self._initialise)
+
+    def _initialise(self):
+        self.plant = CubeSatPlant(self.parameters())
+        self._publish()
+
+    def _publish(self):
+        out = self.plant.outputs()
+        for prefix, key, _, _, _ in OUTPUTS:
+            self.set_vector(prefix, out[key])
+        for name, _, _ in SCALAR_OUTPUTS:
+            self.values[name] = float(out[name])
+
+    def do_step(self, current_time, step_size):
+        return self.guarded(self._do_step, current_time, step_size)
+
+    def _do_step(self, current_time, step_size):
+        if self.plant is None:
+            raise ModelInputError("do_step called before initialisation")
+        if not step_size > 0.0:
+            raise ModelInputError(f"step_size={step_size!r}: must be > 0 s")
+        if abs(current_time - (self.time + self.plant.t_s)) > 1e-6 * max(1.0, abs(current_time)):
+            raise ModelInputError(f"current_time={current_time!r}: the FMU is at t = {self.time + self.plant.t_s} s")
+        self.check_finite_inputs(["m_cmd_B_x", "m_cmd_B_y", "m_cmd_B_z"])
+        self.plant.do_step(float(step_size), self.vector("m_cmd_B", 3))
+        self._publish()
+        return True

@@ -1,0 +1,1 @@
+"""Co-simulation master, metrics, rerun logging, design tools and CLI."""

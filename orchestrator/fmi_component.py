@@ -1,0 +1,147 @@
+"""A pythonic handle on one FMI 2.0 co-simulation FMU instance (over FMPy's FMU2Slave).
+
+Values are set and read by variable name; Real, Boolean and String variables
+are dispatched to the matching fmi2Set*/fmi2Get* call. Each .fmu is extracted
+once per process (FMPy's ``extract``) and reused by every instance.
+"""
+from __future__ import annotations
+
+import shutil
+from ctypes import byref
+from pathlib import Path
+
+import sys
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy import calloc, free
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+_EXTRACTED: dict = {}
+
+
+class FmuError(RuntimeError):
+    """An FMU call failed; the message carries the FMU's log lines."""
+
+
+def _extracted(path: Path):
+    key = (str(path), path.stat().st_mtime_ns)
+    if key not in _EXTRACTED:
+        md = read_model_description(str(path))
+        _EXTRACTED[key] = (md, extract(str(path)))
+    return _EXTRACTED[key]
+
+
+class FmuComponent:
+    """One instance of an FMU, addressed by variable names."""
+
+    def __init__(self, path, instance_name: str, log_level: str = "warning"):
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"FMU {path} not found: run `python -m orchestrator build`")
+        self.path = path
+        self.md, self.unzip_dir = _extracted(path)
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.log: list[tuple[int, str]] = []
+        self._echo_level = {"ok": 0, "warning": 1, "error": 3, "none": 9}[log_level]
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
+        self._callbacks = self._make_callbacks()
+        self.fmu.instantiate(loggingOn=True, callbacks=self._callbacks)
+
+    def _make_callbacks(self):
+        """FMI callbacks whose logger keeps every message (errors can then quote the FMU)."""
+
+        def logger(env, instance_name, status, category, message):
+            text = message.decode("utf-8", "replace")
+            self.log.append((status, text))
+            if status >= self._echo_level:
+                print(f"[{STATUS[status] if status < 6 else status}] {text}", file=sys.stderr)
+
+        cb = fmi2CallbackFunctions()
+        self._logger_ref = fmi2CallbackLoggerTYPE(logger)
+        cb.logger = self._logger_ref
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(cb))
+        except Exception:  # FMPy without the C logger proxy: messages arrive unformatted
+            pass
+        return cb
+
+    def last_error(self) -> str:
+        """The most recent error/fatal message the FMU logged (or '')."""
+        for status, text in reversed(self.log):
+            if status >= 3:
+                return text
+        return ""
+
+    # -- value access -------------------------------------------------------------
+    def refs(self, names):
+        try:
+            return [self.vars[n].valueReference for n in names]
+        except KeyError as exc:
+            raise KeyError(f"{self.path.name} has no variable {exc.args[0]!r}") from None
+
+    def set(self, values: dict) -> None:
+        reals, bools, strings = {}, {}, {}
+        for name, value in values.items():
+            if name not in self.vars:
+                raise KeyError(f"{self.path.name} has no variable {name!r}")
+            t = self.vars[name].type
+            if t == "Real":
+                reals[name] = float(value)
+            elif t == "Boolean":
+                bools[name] = bool(value)
+            elif t == "String":
+                strings[name] = str(value)
+            else:
+                raise TypeError(f"{name}: unsupported type {t}")
+        if reals:
+            self.fmu.setReal(self.refs(reals), list(reals.values()))
+        if bools:
+            self.fmu.setBoolean(self.refs(bools), list(bools.values()))
+        if strings:
+            self.fmu.setString(self.refs(strings), list(strings.values()))
+
+    def get_real(self, refs) -> np.ndarray:
+        return np.asarray(self.fmu.getReal(refs), dtype=float)
+
+    def names(self, causality: str):
+        return [v.name for v in self.md.modelVariables if v.causality == causality]
+
+    # -- lifecycle -------------------------------------------------------------------
+    def _call(self, what, fn, *args, **kwargs):
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            return fn(*args, **kwargs)
+        except FMICallException as exc:
+            msg = self.last_error() or str(exc)
+            raise FmuError(f"{self.path.stem} FMU, {what}: {msg}") from None
+
+    def initialize(self, parameters: dict, start_time: float = 0.0, stop_time: float | None = None):
+        self._call("setupExperiment", self.fmu.setupExperiment, startTime=start_time, stopTime=stop_time)
+        self._call("enterInitializationMode", self.fmu.enterInitializationMode)
+        self._call("set parameters", self.set, parameters)
+        self._call("exitInitializationMode", self.fmu.exitInitializationMode)
+
+    def do_step(self, t: float, h: float):
+        self._call(f"doStep at t = {t} s", self.fmu.doStep, currentCommunicationPoint=t, communicationStepSize=h)
+
+    def close(self):
+        try:
+            self.fmu.terminate()
+        finally:
+            self.fmu.freeInstance()
+
+
+def clear_extraction_cache():
+    for _, d in _EXTRACTED.values():
+        shutil.rmtree(d, ignore_errors=True)
+    _EXTRACTED.clear()

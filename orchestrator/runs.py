@@ -1,0 +1,93 @@
+"""One co-simulation with its outputs on disk: metrics.json, trace.csv, run.rrd, PNG plots."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .fmu_build import DEFAULT_OUT
+from .master import RunResult, run_closed_loop
+from .metrics import error_angle_deg
+
+#: Published results (thesis Tables 5.2 and 5.3; scenario.md).
+THESIS_RESULTS = {
+    ("fuzzy", False): dict(theta_ave_deg=11.45, omega_ave=2.365e-4, t_f=13838.8, J=0.001501),
+    ("lqr", False): dict(theta_ave_deg=11.95, omega_ave=2.644e-4, t_f=13688.9, J=0.001546),
+    ("pd", False): dict(theta_ave_deg=14.98, omega_ave=2.282e-4, t_f=13739.0, J=0.001664),
+    ("fuzzy", True): dict(theta_ave_deg=12.69, omega_ave=2.765e-4, t_f=35839.6, J=0.002703),
+    ("lqr", True): dict(theta_ave_deg=14.32, omega_ave=3.175e-4, t_f=35591.3, J=0.002813),
+    ("pd", True): dict(theta_ave_deg=16.25, omega_ave=2.610e-4, t_f=30236.0, J=0.002585),
+}
+
+
+def add_derived_columns(result: RunResult, q_d) -> None:
+    """Add θ(t) of the plant attitude (deg) and |ω| (rad/s) to the trace."""
+    tr = result.trace
+    tr.columns["theta_deg"] = error_angle_deg(tr.vector("q_BN", "wxyz"), q_d)
+    tr.units["theta_deg"] = "deg"
+    tr.columns["omega_norm"] = np.linalg.norm(tr.vector("omega_BN_B"), axis=1)
+    tr.units["omega_norm"] = "rad/s"
+
+
+def scenario_summary(scn) -> dict:
+    """The scenario choices that matter for comparing with the thesis."""
+    return {
+        "controller": scn.controller,
+        "hours": scn["run.hours"],
+        "output_step_s": scn["run.output_step_s"],
+        "aero": scn["disturbances.aero"],
+        "gravity_gradient": scn["disturbances.gravity_gradient"],
+        "solar": scn["disturbances.solar"],
+        "cp_offset_B_m": scn["disturbances.cp_offset_B_m"],
+        "error_sign": scn["controller.error_sign"],
+        "saturation": scn["controller.saturation"],
+        "start_epoch": scn["orbit.start_epoch"],
+        "tle": [scn["orbit.tle_line1"], scn["orbit.tle_line2"]],
+        "orbit_note": "reconstructed RAIKO TLE (scenario.md)",
+        "field_model": "IGRF-14, degree 13, with secular variation",
+        "controller_params": scn.controller_params(),
+    }
+
+
+def run_to_dir(scn, out_dir, fmu_dir=DEFAULT_OUT, rerun: str | None = "file", rerun_addr: str | None = None,
+               plots: bool = True, progress: bool | None = None) -> RunResult:
+    """Run one co-simulation and write its outputs into out_dir.
+
+    rerun: "file" (out_dir/run.rrd, streamed while the run goes), "spawn" (a
+    live viewer, plus the file), "connect" (to rerun_addr, plus the file) or
+    None (no recording).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    logger = None
+    if rerun:
+        from .rerun_log import RerunLogger
+
+        meta = {"controller": scn.controller, "scenario": scn.source}
+        if rerun == "file":
+            logger = RerunLogger("file", path=out / "run.rrd", meta=meta, recording_name=scn.controller)
+        elif rerun == "spawn":
+            logger = RerunLogger("spawn", meta=meta, recording_name=scn.controller)
+        else:
+            logger = RerunLogger("connect", addr=rerun_addr, meta=meta, recording_name=scn.controller)
+    try:
+        result = run_closed_loop(scn, fmu_dir, on_row=logger.log_step if logger else None, progress=progress)
+    finally:
+        if logger is not None:
+            logger.close()
+    if rerun in ("spawn", "connect"):
+        from .rerun_log import log_trace
+
+        log_trace(result.trace, out / "run.rrd")
+    add_derived_columns(result, scn["attitude.q_d"])
+    result.trace.meta.update(scenario_summary(scn))
+    m = result.metrics.as_dict()
+    (out / "metrics.json").write_text(json.dumps({**m, "scenario": scenario_summary(scn),
+                                                  "wall_time_s": result.wall_s}, indent=2))
+    result.trace.write_csv(out / "trace.csv")
+    if plots:
+        from .plots import plot_run
+
+        plot_run(result.trace, out)
+    return result

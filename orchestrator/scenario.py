@@ -1,0 +1,208 @@
+"""Scenario files (TOML): load, override with key=value, validate.
+
+The default scenario (``scenarios/default.toml``) is the schema: a key that is
+not in it is rejected, a value must have the default's type (ints are accepted
+for floats; lists keep their length unless the default is empty), and the
+ranges in ``RANGES`` are enforced. Every error names the key.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from pathlib import Path
+
+DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "default.toml"
+CONTROLLERS = ("pd", "lqr", "fuzzy")
+
+
+class ScenarioError(ValueError):
+    """Invalid scenario key or value; the message names the key."""
+
+
+def _positive(v):
+    return v > 0
+
+
+def _nonneg(v):
+    return v >= 0
+
+
+RANGES = {
+    "run.hours": (_positive, "must be > 0"),
+    "run.output_step_s": (_positive, "must be > 0 s"),
+    "run.controller": (lambda v: v in CONTROLLERS, f"must be one of {CONTROLLERS}"),
+    "spacecraft.m_max_Am2": (_positive, "must be > 0 A m²"),
+    "spacecraft.inertia_B_kgm2": (lambda v: all(x > 0 for x in v), "principal moments must be > 0 kg m²"),
+    "disturbances.rho_kgpm3": (_nonneg, "must be ≥ 0"),
+    "disturbances.drag_coefficient": (_nonneg, "must be ≥ 0"),
+    "disturbances.face_area_B_m2": (lambda v: all(x >= 0 for x in v), "areas must be ≥ 0 m²"),
+    "integrator.max_step_s": (_nonneg, "must be ≥ 0 s (0 = plant default)"),
+    "controller.error_sign": (lambda v: v in ("shortest", "raw"), "must be 'shortest' or 'raw'"),
+    "controller.saturation": (lambda v: v in ("clip", "scale"), "must be 'clip' or 'scale'"),
+    "controller.pd.P": (_nonneg, "must be ≥ 0"),
+    "controller.pd.D": (_nonneg, "must be ≥ 0"),
+    "controller.pd.t_on_s": (_positive, "must be > 0 s"),
+    "controller.pd.t_off_s": (_nonneg, "must be ≥ 0 s"),
+    "controller.lqr.t_on_s": (_positive, "must be > 0 s"),
+    "controller.lqr.t_off_s": (_nonneg, "must be ≥ 0 s"),
+    "controller.lqr.mapping": (lambda v: v in ("bhat_cross", "torque"), "must be 'bhat_cross' or 'torque'"),
+    "controller.fuzzy.centroid": (lambda v: v in ("sampled", "exact"), "must be 'sampled' or 'exact'"),
+    "controller.fuzzy.centroid_points": (lambda v: v >= 3, "must be ≥ 3"),
+}
+
+
+def _flatten(d, prefix=""):
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _load_toml(path) -> dict:
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file {path} not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"scenario file {path}: {exc}") from None
+
+
+def _check_type(key, value, default):
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{key}={value!r}: must be true or false")
+    elif isinstance(default, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{key}={value!r}: must be a number")
+        if not math.isfinite(value):
+            raise ScenarioError(f"{key}={value!r}: must be finite")
+        return float(value) if isinstance(default, float) else value
+    elif isinstance(default, str):
+        if not isinstance(value, str):
+            raise ScenarioError(f"{key}={value!r}: must be a string")
+    elif isinstance(default, list):
+        if not isinstance(value, list):
+            raise ScenarioError(f"{key}={value!r}: must be a list")
+        if default and len(value) != len(default):
+            raise ScenarioError(f"{key}={value!r}: must have {len(default)} elements")
+        flat = value if not value or not isinstance(value[0], list) else [x for row in value for x in row]
+        for x in flat:
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise ScenarioError(f"{key}={value!r}: elements must be finite numbers")
+    return value
+
+
+def _set_path(tree, key, value):
+    node = tree
+    parts = key.split(".")
+    for p in parts[:-1]:
+        node = node[p]
+    node[parts[-1]] = value
+
+
+def parse_value(text: str):
+    """Parse the value of a --set key=value with TOML syntax; bare words are strings."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+class Scenario:
+    """A validated scenario: ``scenario["run.hours"]`` or ``scenario.tree``."""
+
+    def __init__(self, tree: dict, source: str = "default"):
+        self.tree = tree
+        self.source = source
+        self.flat = _flatten(tree)
+
+    def __getitem__(self, key):
+        return self.flat[key]
+
+    @property
+    def controller(self) -> str:
+        return self.flat["run.controller"]
+
+    def controller_params(self) -> dict:
+        return dict(self.tree["controller"][self.controller])
+
+    def copy(self) -> "Scenario":
+        return Scenario(copy.deepcopy(self.tree), self.source)
+
+    def with_overrides(self, overrides) -> "Scenario":
+        """Apply key=value strings or a dict {key: value}; returns a new Scenario."""
+        items = overrides.items() if isinstance(overrides, dict) else [_split(o) for o in overrides]
+        tree = copy.deepcopy(self.tree)
+        defaults = _flatten(_load_toml(DEFAULT_SCENARIO))
+        for key, value in items:
+            if isinstance(value, str) and not isinstance(overrides, dict):
+                value = parse_value(value)
+            full = resolve_key(key, defaults, self.flat.get("run.controller", "pd"))
+            value = _check_type(full, value, defaults[full])
+            _set_path(tree, full, value)
+        return validate(tree, self.source)
+
+
+def _split(item: str):
+    if "=" not in item:
+        raise ScenarioError(f"override {item!r}: expected key=value")
+    k, v = item.split("=", 1)
+    return k.strip(), v.strip()
+
+
+def resolve_key(key: str, defaults: dict, controller: str) -> str:
+    """Full dotted key for a possibly short one: exact, then the active controller's, then unique suffix."""
+    if key in defaults:
+        return key
+    for cand in (f"controller.{controller}.{key}", f"controller.{key}"):
+        if cand in defaults:
+            return cand
+    matches = [k for k in defaults if k.endswith("." + key)]
+    if len(matches) == 1:
+        return matches[0]
+    if not matches:
+        raise ScenarioError(f"unknown scenario key {key!r}")
+    raise ScenarioError(f"ambiguous scenario key {key!r}: one of {matches}")
+
+
+def validate(tree: dict, source: str = "scenario") -> Scenario:
+    defaults = _flatten(_load_toml(DEFAULT_SCENARIO))
+    flat = _flatten(tree)
+    for key in flat:
+        if key not in defaults:
+            raise ScenarioError(f"{source}: unknown scenario key {key!r}")
+    merged = copy.deepcopy(_load_toml(DEFAULT_SCENARIO))
+    for key, value in flat.items():
+        value = _check_type(key, value, defaults[key])
+        _set_path(merged, key, value)
+    for key, value in _flatten(merged).items():
+        if key in RANGES:
+            ok, msg = RANGES[key]
+            if not ok(value):
+                raise ScenarioError(f"{key}={value!r}: {msg}")
+    return Scenario(merged, source)
+
+
+def load_scenario(path=None, overrides=(), controller: str | None = None, hours: float | None = None,
+                  aero: bool | None = None) -> Scenario:
+    """Load a scenario file (default: the thesis case) and apply CLI overrides."""
+    src = Path(path) if path else DEFAULT_SCENARIO
+    scn = validate(_load_toml(src), str(src))
+    extra = {}
+    if controller is not None:
+        extra["run.controller"] = controller
+    if hours is not None:
+        extra["run.hours"] = hours
+    if aero is not None:
+        extra["disturbances.aero"] = aero
+    if extra:
+        scn = scn.with_overrides(extra)
+    if overrides:
+        scn = scn.with_overrides(list(overrides))
+    return scn

@@ -1,0 +1,338 @@
+"""Run trace: named, equal-length columns of one simulation run.
+
+A :class:`Trace` holds ``columns`` (``dict[str, np.ndarray]``, each of shape
+``(N,)``, always including ``t_s``), ``units`` (``dict[str, str]``) and ``meta``
+(free-form, JSON-serialisable: controller name, scenario information, …).
+Column names follow docs/architecture.md: vectors are flattened with a component
+suffix (``q_BN_w``, ``omega_BN_B_x``, …); :meth:`Trace.vector` stacks them back.
+
+Use :class:`TraceBuilder` to collect a run row by row (``append_row(dict)``,
+then ``finish()``).
+
+CSV format (``Trace.write_csv`` / ``read_csv``)
+-----------------------------------------------
+UTF-8, comma separated, ``\\n`` line ends::
+
+    # meta: {"controller": "pd", ...}      <- optional, one line, JSON of Trace.meta
+    t_s,q_BN_w,q_BN_x,...                   <- row 1: column names
+    s,1,1,...                               <- row 2: units ("" when unknown)
+    0,0.96789999999999998,0,...             <- data, %.17g (round-trips float64 exactly)
+
+Lines starting with ``#`` before the name row are comments; the only one read
+back is ``# meta: <json>``. ``t_s`` is written first, the other columns in the
+order of ``Trace.columns``. Missing values are written as ``nan``.
+"""
+from __future__ import annotations
+
+import io
+import json
+import re
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Trace", "TraceBuilder", "read_csv", "default_unit"]
+
+#: Unit of each column name of docs/architecture.md, without component suffix.
+_BASE_UNITS: dict[str, str] = {
+    "t_s": "s",
+    "q_BN": "1",
+    "omega_BN_B": "rad/s",
+    "b_B": "T",
+    "r_N": "m",
+    "v_N": "m/s",
+    "lat_deg": "deg",
+    "lon_deg": "deg",
+    "alt_m": "m",
+    "tau_mag_B": "N.m",
+    "tau_gg_B": "N.m",
+    "tau_aero_B": "N.m",
+    "tau_srp_B": "N.m",
+    "m_cmd_B": "A.m2",
+    "q_err": "1",
+    "theta_err_deg": "deg",
+    "tau_des_B": "N.m",
+    "gain_P": "1/s2",
+    "gain_D": "1/s",
+    "t_next_switch_s": "s",
+}
+
+_SUFFIX = re.compile(r"^(?P<base>.+)_(?P<comp>[wxyz])$")
+
+
+def default_unit(name: str) -> str:
+    """Unit of a trace column from its name (docs/architecture.md); "" if unknown."""
+    if name in _BASE_UNITS:
+        return _BASE_UNITS[name]
+    m = _SUFFIX.match(name)
+    if m and m.group("base") in _BASE_UNITS:
+        return _BASE_UNITS[m.group("base")]
+    return ""
+
+
+@dataclass
+class Trace:
+    """Columns of one run. See the module docstring."""
+
+    columns: dict[str, np.ndarray]
+    units: dict[str, str] = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if "t_s" not in self.columns:
+            raise ValueError("columns: a Trace needs a 't_s' column")
+        cols: dict[str, np.ndarray] = {}
+        n = None
+        for name, values in self.columns.items():
+            a = np.asarray(values, dtype=float)
+            if a.ndim != 1:
+                raise ValueError(f"columns[{name!r}]: shape {a.shape} is not (N,)")
+            if n is None:
+                n = a.shape[0]
+            elif a.shape[0] != n:
+                raise ValueError(f"columns[{name!r}]: length {a.shape[0]} != {n}")
+            cols[name] = a
+        # t_s first, the rest in the given order
+        self.columns = {"t_s": cols.pop("t_s"), **cols}
+        units = {name: default_unit(name) for name in self.columns}
+        units.update({k: v for k, v in self.units.items() if k in self.columns})
+        self.units = units
+        self.meta = dict(self.meta)
+
+    # ------------------------------------------------------------------ access
+    def __len__(self) -> int:
+        return int(self.columns["t_s"].shape[0])
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.columns
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return self.columns["t_s"]
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.columns)
+
+    def has_vector(self, name: str, comps: str = "xyz") -> bool:
+        """True when every column ``name_<c>`` for c in comps exists."""
+        return all(f"{name}_{c}" in self.columns for c in comps)
+
+    def vector(self, name: str, comps: str = "xyz") -> np.ndarray:
+        """Stack ``name_<c>`` for c in comps into shape (N, len(comps)).
+
+        ``trace.vector("omega_BN_B")`` → (N, 3); ``trace.vector("q_BN", "wxyz")``
+        → (N, 4), scalar first. Raises KeyError naming the missing columns.
+        """
+        keys = [f"{name}_{c}" for c in comps]
+        missing = [k for k in keys if k not in self.columns]
+        if missing:
+            raise KeyError(f"trace has no column(s) {missing}")
+        return np.column_stack([self.columns[k] for k in keys])
+
+    # ------------------------------------------------------------------ CSV
+    def write_csv(self, path: str | Path) -> Path:
+        """Write the CSV format of the module docstring; returns the path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        names = list(self.columns)
+        for n in names:
+            if "," in n or "\n" in n:
+                raise ValueError(f"column name {n!r} cannot be written to CSV")
+        data = np.column_stack([self.columns[n] for n in names]) if len(self) else np.empty((0, len(names)))
+        buf = io.StringIO()
+        if self.meta:
+            buf.write("# meta: " + json.dumps(self.meta, default=_json_default) + "\n")
+        buf.write(",".join(names) + "\n")
+        buf.write(",".join(self.units.get(n, "").replace(",", ";") for n in names) + "\n")
+        np.savetxt(buf, data, fmt="%.17g", delimiter=",")
+        path.write_text(buf.getvalue(), encoding="utf-8")
+        return path
+
+    @classmethod
+    def read_csv(cls, path: str | Path) -> "Trace":
+        return read_csv(path)
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    return repr(o)
+
+
+def read_csv(path: str | Path) -> Trace:
+    """Read a CSV written by :meth:`Trace.write_csv`."""
+    path = Path(path)
+    meta: dict = {}
+    with path.open(encoding="utf-8") as f:
+        line = f.readline()
+        while line.startswith("#"):
+            if line.startswith("# meta:"):
+                meta = json.loads(line[len("# meta:"):])
+            line = f.readline()
+        names = line.rstrip("\n").split(",")
+        unit_line = f.readline()
+        if not unit_line:
+            raise ValueError(f"{path}: missing the unit row")
+        units = unit_line.rstrip("\n").split(",")
+        if len(units) != len(names):
+            raise ValueError(f"{path}: {len(units)} units for {len(names)} columns")
+        data = np.loadtxt(f, delimiter=",", dtype=float, ndmin=2)
+    if data.size == 0:
+        data = np.empty((0, len(names)))
+    if data.shape[1] != len(names):
+        raise ValueError(f"{path}: {data.shape[1]} values per row for {len(names)} columns")
+    columns = {n: data[:, i].copy() for i, n in enumerate(names)}
+    return Trace(columns=columns, units=dict(zip(names, units)), meta=meta)
+
+
+class TraceBuilder:
+    """Collect rows (dicts of scalars) and build a :class:`Trace`.
+
+    ``append_row({"t_s": 0.0, "q_BN_w": 1.0, ...})``. Rows are stored as lists
+    of floats in a fixed column order (set by the first row); a column that
+    first appears in a later row is back-filled with NaN, and a column missing
+    from a row is NaN in that row. ``finish()`` converts once to NumPy.
+    """
+
+    def __init__(self, units: Mapping[str, str] | None = None, meta: Mapping | None = None) -> None:
+        self._names: list[str] = []
+        self._index: dict[str, int] = {}
+        self._rows: list[list[float]] = []
+        self.units: dict[str, str] = dict(units or {})
+        self.meta: dict = dict(meta or {})
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def _add_name(self, name: str) -> None:
+        self._index[name] = len(self._names)
+        self._names.append(name)
+        nan = float("nan")
+        for r in self._rows:
+            r.append(nan)
+
+    def append_row(self, row: Mapping[str, float]) -> None:
+        """Add one row; values must be real scalars (floats, ints, bools, 0-d arrays)."""
+        if "t_s" not in row and "t_s" not in self._index:
+            raise ValueError("append_row: the first row needs 't_s'")
+        for name in row:
+            if name not in self._index:
+                self._add_name(name)
+        values = [float("nan")] * len(self._names)
+        idx = self._index
+        for name, v in row.items():
+            values[idx[name]] = float(v)
+        self._rows.append(values)
+
+    def extend(self, rows: Iterable[Mapping[str, float]]) -> None:
+        for r in rows:
+            self.append_row(r)
+
+    def finish(self) -> Trace:
+        """Build the Trace (the builder can keep collecting afterwards)."""
+        if not self._names:
+            return Trace(columns={"t_s": np.empty(0)}, units=self.units, meta=self.meta)
+        data = np.array(self._rows, dtype=float).reshape(len(self._rows), len(self._names))
+        columns = {n: data[:, i].copy() for i, n in enumerate(self._names)}
+        return Trace(columns=columns, units=self.units, meta=self.meta)
+
+
+def synthetic_trace(
+    duration_s: float = 7200.0,
+    dt_s: float = 10.0,
+    *,
+    gains: bool = True,
+    srp: bool = False,
+    altitude_m: float = 400e3,
+    inclination_deg: float = 51.641,
+    raan_deg: float = 325.7682,
+    omega_B=(0.001, 0.005, 0.002),
+) -> Trace:
+    """Analytic demo/test trace (not a simulation): every architecture column, consistent frames.
+
+    Circular orbit (two-body), constant body rate (q_BN(t) = q0 ⊗ exp(½ω t),
+    the exact solution of eq 2.14 for constant ω_B), an aligned dipole field
+    (3.12e-5 T at the surface, along −z_N), Earth rotation from GMST(0) = 0,
+    and a rate-damping dipole m = b × (−k ω)/|b|² clipped to 0.04 A m².
+    Torques: magnetic m × b, gravity gradient (Table 1.1 inertia), constant
+    aero 2e-10 N m, optional SRP; optional fuzzy-style gains.
+    """
+    from fmus.common import quaternion as Q
+
+    mu, re = 3.986004418e14, 6371e3
+    t = np.arange(0.0, duration_s + 0.5 * dt_s, dt_s)
+    n = t.size
+    a = re + altitude_m
+    nmot = np.sqrt(mu / a**3)
+    inc, raan = np.radians(inclination_deg), np.radians(raan_deg)
+    u = nmot * t
+    p_hat = np.array([np.cos(raan), np.sin(raan), 0.0])
+    q_hat = np.array([-np.sin(raan) * np.cos(inc), np.cos(raan) * np.cos(inc), np.sin(inc)])
+    r_N = a * (np.outer(np.cos(u), p_hat) + np.outer(np.sin(u), q_hat))
+    v_N = a * nmot * (np.outer(-np.sin(u), p_hat) + np.outer(np.cos(u), q_hat))
+
+    w = np.asarray(omega_B, dtype=float)
+    wn = np.linalg.norm(w)
+    q_d = Q.normalize(np.array([0.9679, 0.0, 0.1, -0.2306]))
+    q0 = Q.normalize(Q.multiply(q_d, np.array([0.8660, 0.2811, -0.2008, 0.3614])))
+    half = 0.5 * wn * t
+    dq = np.column_stack([np.cos(half), np.outer(np.sin(half), w / wn)])
+    q_BN = Q.multiply(np.broadcast_to(q0, (n, 4)), dq)
+    dcm = Q.to_dcm_array(q_BN)
+
+    rn = np.linalg.norm(r_N, axis=1, keepdims=True)
+    r_hat = r_N / rn
+    m_hat = np.array([0.0, 0.0, -1.0])
+    b_N = 3.12e-5 * (re / rn) ** 3 * (3.0 * (r_hat @ m_hat)[:, None] * r_hat - m_hat)
+    b_B = np.einsum("nij,nj->ni", dcm, b_N)
+    omega = np.broadcast_to(w, (n, 3)).copy()
+    m = np.cross(b_B, -2e-4 * omega) / np.sum(b_B**2, axis=1, keepdims=True) * 1e-0
+    m = np.clip(m, -0.04, 0.04)
+    tau_mag = np.cross(m, b_B)
+    inertia = np.array([8.817e-4, 9.804e-4, 1.035e-3])
+    o_B = np.einsum("nij,nj->ni", dcm, r_hat)
+    tau_gg = 3 * mu / rn**3 * np.cross(o_B, inertia * o_B)
+    tau_aero = np.broadcast_to([2e-10, -1e-10, 0.5e-10], (n, 3))
+
+    gmst = 7.2921150e-5 * t
+    x_e = np.cos(gmst) * r_N[:, 0] + np.sin(gmst) * r_N[:, 1]
+    y_e = -np.sin(gmst) * r_N[:, 0] + np.cos(gmst) * r_N[:, 1]
+    lat = np.degrees(np.arcsin(r_N[:, 2] / rn[:, 0]))
+    lon = np.degrees(np.arctan2(y_e, x_e))
+
+    q_err = Q.error_quaternion(q_d, q_BN)
+    cols: dict[str, np.ndarray] = {"t_s": t}
+
+    def put(base, arr, comps="xyz"):
+        for i, c in enumerate(comps):
+            cols[f"{base}_{c}"] = np.ascontiguousarray(arr[:, i])
+
+    put("q_BN", q_BN, "wxyz")
+    put("omega_BN_B", omega)
+    put("b_B", b_B)
+    put("r_N", r_N)
+    put("v_N", v_N)
+    cols["lat_deg"], cols["lon_deg"], cols["alt_m"] = lat, lon, rn[:, 0] - re
+    put("tau_mag_B", tau_mag)
+    put("tau_gg_B", tau_gg)
+    put("tau_aero_B", tau_aero)
+    if srp:
+        put("tau_srp_B", np.broadcast_to([1e-11, 0.0, -1e-11], (n, 3)))
+    put("m_cmd_B", m)
+    put("q_err", q_err, "wxyz")
+    cols["theta_err_deg"] = np.degrees(Q.error_angle_rad(q_err))
+    put("tau_des_B", -2e-4 * omega * inertia)
+    if gains:
+        cols["gain_P"] = 1e-5 * (1.0 + 0.5 * np.sin(t / 600.0))
+        cols["gain_D"] = 8e-3 * (1.0 + 0.5 * np.cos(t / 900.0))
+    return Trace(columns=cols, meta={"controller": "synthetic", "scenario": "analytic demo trace", "dt_s": dt_s})

@@ -1,0 +1,98 @@
+"""Torque models: eq 2.18 (magnetic), 2.21 (aero, as printed), 2.22 (SRP), 2.23/2.24 (GG)."""
+import math
+
+import numpy as np
+import pytest
+
+from fmus.common import quaternion
+from fmus.dynamics import torques
+from fmus.dynamics.constants import C_LIGHT_MPS, MU_E_M3PS2, SOLAR_FLUX_WPM2
+from fmus.dynamics.timescale import jday, parse_utc
+
+I = (8.817e-4, 9.804e-4, 1.035e-3)
+
+
+def test_magnetic_cross_product_and_clip():
+    assert torques.magnetic((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)) == (0.0, 0.0, 1.0)
+    m = torques.clip_dipole((0.1, -0.05, 0.01), 0.04)
+    assert m == (0.04, -0.04, 0.01)
+    b = (2e-5, -3e-5, 4e-5)
+    assert np.allclose(torques.magnetic(m, b), np.cross(m, b), rtol=0, atol=1e-20)
+
+
+def test_gravity_gradient_hand_case():
+    R = 6.771e6  # m
+    # Earth direction along body x: no torque (principal axis pointing)
+    assert torques.gravity_gradient((R, 0.0, 0.0), I) == (0.0, 0.0, 0.0)
+    # 45° between x and y in the x-y plane: τ_z = 3μ/R^5 · (R/√2)² (Iy − Ix) = 3μ(Iy − Ix)/(2R³)
+    r = (R / math.sqrt(2), R / math.sqrt(2), 0.0)
+    tau = torques.gravity_gradient(r, I)
+    expected_z = 3 * MU_E_M3PS2 * (I[1] - I[0]) / (2 * R ** 3)
+    assert tau[0] == pytest.approx(0.0, abs=1e-25) and tau[1] == pytest.approx(0.0, abs=1e-25)
+    assert tau[2] == pytest.approx(expected_z, rel=1e-12)
+    # by hand: 3 · 3.986004418e14 · 9.87e-5 / (2 · 6.771e6³) = 1.9010e-10 N m (scenario.md: ~2e-10)
+    assert tau[2] == pytest.approx(1.9010e-10, rel=1e-4)
+    # the sign of R cancels (quadratic)
+    assert torques.gravity_gradient(tuple(-c for c in r), I) == pytest.approx(tau, rel=1e-15)
+
+
+def test_gravity_gradient_equals_r_cross_Ir_and_obeys_bound_eq_2_24():
+    rng = np.random.default_rng(7)
+    r_N = np.array([6.77e6, 0.0, 0.0])
+    Iv = np.array(I)
+    for _ in range(2000):
+        q = quaternion.normalize(rng.normal(size=4))
+        R = r_N * rng.uniform(0.95, 1.1)
+        r_B = quaternion.to_dcm(q) @ R
+        tau = np.array(torques.gravity_gradient(tuple(r_B), I))
+        ref = 3 * MU_E_M3PS2 / np.linalg.norm(r_B) ** 5 * np.cross(r_B, Iv * r_B)
+        assert np.allclose(tau, ref, rtol=1e-12, atol=1e-24)
+        assert np.linalg.norm(tau) <= torques.gravity_gradient_bound(np.linalg.norm(R), I)
+    assert np.allclose(torques.gravity_gradient_array(np.array([r_B]), I)[0], tau, rtol=1e-14)
+
+
+def test_aerodynamic_printed_form_eq_2_21():
+    rho, cd, S, d = 5.2e-13, 2.0, (0.01, 0.02, 0.03), (1e-3, -2e-3, 3e-3)
+    # flow along body x only: F = (−½ρ V² S_x C_D, 0, 0), τ = δ × F
+    V = 7.5e3
+    fx = -0.5 * rho * V * V * S[0] * cd
+    tau = torques.aerodynamic((V, 0.0, 0.0), rho, cd, S, d)
+    assert np.allclose(tau, np.cross(d, (fx, 0, 0)), rtol=1e-14, atol=0)
+    # general direction: component form printed in eq 2.21
+    v = np.array([5e3, -4e3, 3e3])
+    vn = np.linalg.norm(v)
+    k = 0.5 * rho * cd
+    expected = k * np.array([
+        v[1] ** 3 / vn * S[1] * d[2] - v[2] ** 3 / vn * S[2] * d[1],
+        v[2] ** 3 / vn * S[2] * d[0] - v[0] ** 3 / vn * S[0] * d[2],
+        v[0] ** 3 / vn * S[0] * d[1] - v[1] ** 3 / vn * S[1] * d[0]])
+    assert np.allclose(torques.aerodynamic(tuple(v), rho, cd, S, d), expected, rtol=1e-13, atol=0)
+    # worst case of §2.3.3: 0.01 m² normal to the flow, 0.02 m arm → ~6e-9 N m
+    w = torques.aerodynamic((7.7e3, 0, 0), 5.2e-13, 2.0, (0.01,) * 3, (0.0, 0.02, 0.0))
+    assert np.linalg.norm(w) == pytest.approx(6.13e-9, rel=0.03)
+
+
+def test_solar_pressure_and_shadow():
+    S, d = (0.01, 0.01, 0.01), (0.0, 0.02, 0.0)
+    tau = torques.solar_pressure((1.0, 0.0, 0.0), 1.0, S, d)
+    F = -2 * SOLAR_FLUX_WPM2 / C_LIGHT_MPS * 0.01
+    assert np.allclose(tau, np.cross(d, (F, 0, 0)), rtol=1e-14, atol=0)
+    assert np.linalg.norm(tau) == pytest.approx(1.82e-9, rel=0.03)  # thesis §2.3.4 worst case
+    assert torques.solar_pressure((1.0, 0.0, 0.0), 0.0, S, d) == (0.0, 0.0, 0.0)
+    sun = np.array([[1.5e11, 0.0, 0.0]] * 3)
+    r = np.array([[-7e6, 0.0, 0.0], [-7e6, 6.5e6, 0.0], [7e6, 0.0, 0.0]])
+    assert torques.sunlit_fraction(r, sun).tolist() == [0.0, 1.0, 1.0]
+
+
+@pytest.mark.parametrize("date,ra_deg,dec_deg", [
+    ("2013-03-20T11:02:00Z", 0.0, 0.0),      # March equinox 2013
+    ("2013-06-21T05:04:00Z", 90.0, 23.44),   # June solstice 2013
+])
+def test_sun_position_low_precision(date, ra_deg, dec_deg):
+    jd, fr = jday(parse_utc(date))
+    s = torques.sun_position_N_m(jd, fr)[0]
+    u = s / np.linalg.norm(s)
+    assert np.degrees(np.arcsin(u[2])) == pytest.approx(dec_deg, abs=0.05)
+    assert np.degrees(np.arctan2(u[1], u[0])) % 360 == pytest.approx(ra_deg % 360, abs=0.1) or \
+        abs((np.degrees(np.arctan2(u[1], u[0])) - ra_deg + 180) % 360 - 180) < 0.1
+    assert 0.98 < np.linalg.norm(s) / 1.495978707e11 < 1.02

@@ -1,0 +1,97 @@
+"""plots.py figures, and the Trace they read (CSV round trip, builder, vector)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from orchestrator.plots import plot_overlay, plot_run
+from orchestrator.trace import Trace, TraceBuilder, read_csv, synthetic_trace
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def trace() -> Trace:
+    return synthetic_trace(3600.0, 10.0, gains=True, srp=True)
+
+
+def _check_pngs(paths):
+    for p in paths:
+        assert p.exists() and p.stat().st_size > 5000, p
+        assert p.read_bytes()[:8] == PNG_MAGIC
+
+
+def test_plot_run_full_set(trace, tmp_path):
+    paths = plot_run(trace, tmp_path / "run")
+    assert [p.name for p in paths] == ["q_err.png", "theta_err.png", "omega.png", "dipole.png", "torques.png", "gains.png"]
+    _check_pngs(paths)
+
+
+def test_plot_run_skips_missing(tmp_path):
+    tr = synthetic_trace(600.0, 10.0, gains=False)
+    cols = {k: v for k, v in tr.columns.items() if not k.startswith(("q_err", "tau_"))}
+    paths = plot_run(Trace(columns=cols), tmp_path, prefix="pd_")
+    assert [p.name for p in paths] == ["pd_theta_err.png", "pd_omega.png", "pd_dipole.png"]
+    _check_pngs(paths)
+
+
+def test_plot_overlay(trace, tmp_path):
+    other = synthetic_trace(3600.0, 10.0, gains=False, omega_B=(0.002, 0.001, 0.003))
+    (path,) = plot_overlay({"fuzzy": trace, "pd": other}, tmp_path, name="cmp")
+    assert path.name == "cmp.png"
+    _check_pngs([path])
+    with pytest.raises(ValueError):
+        plot_overlay({}, tmp_path)
+
+
+# ------------------------------------------------------------------ Trace
+def test_csv_round_trip_exact(trace, tmp_path):
+    tr = Trace(columns=dict(trace.columns), units=trace.units, meta={"controller": "fuzzy", "dt_s": 10.0, "gen": [1, 2]})
+    tr.columns["gain_P"][3] = np.nan
+    path = tr.write_csv(tmp_path / "sub" / "run.csv")
+    lines = path.read_text().splitlines()
+    assert lines[0].startswith("# meta: {")
+    assert lines[1].split(",")[:2] == ["t_s", "q_BN_w"]
+    assert lines[2].split(",")[:3] == ["s", "1", "1"]
+    back = read_csv(path)
+    assert back.names == tr.names
+    assert back.units == tr.units
+    assert back.meta == tr.meta
+    for k in tr.names:
+        np.testing.assert_array_equal(back[k], tr[k])  # %.17g: bit-exact, NaN kept
+    assert Trace.read_csv(path).names == tr.names
+
+
+def test_units_and_vector(trace):
+    assert trace.units["omega_BN_B_x"] == "rad/s"
+    assert trace.units["tau_gg_B_z"] == "N.m"
+    assert trace.units["m_cmd_B_y"] == "A.m2"
+    assert trace.units["theta_err_deg"] == "deg"
+    assert trace.vector("q_BN", "wxyz").shape == (len(trace), 4)
+    np.testing.assert_array_equal(trace.vector("r_N")[:, 2], trace["r_N_z"])
+    with pytest.raises(KeyError, match="nope_x"):
+        trace.vector("nope")
+
+
+def test_trace_validation():
+    with pytest.raises(ValueError, match="t_s"):
+        Trace(columns={"a": np.zeros(3)})
+    with pytest.raises(ValueError, match="length"):
+        Trace(columns={"t_s": np.zeros(3), "a": np.zeros(2)})
+    with pytest.raises(ValueError, match="shape"):
+        Trace(columns={"t_s": np.zeros((3, 2))})
+
+
+def test_builder():
+    b = TraceBuilder(meta={"controller": "pd"})
+    b.append_row({"t_s": 0.0, "theta_err_deg": 60.0})
+    b.append_row({"t_s": 10.0, "theta_err_deg": 59.0, "gain_P": 1e-5})  # new column: back-filled
+    b.append_row({"t_s": 20.0})  # missing column: NaN
+    tr = b.finish()
+    assert len(tr) == 3 and tr.names == ["t_s", "theta_err_deg", "gain_P"]
+    np.testing.assert_array_equal(tr["t_s"], [0.0, 10.0, 20.0])
+    assert np.isnan(tr["gain_P"][0]) and tr["gain_P"][1] == 1e-5
+    assert np.isnan(tr["theta_err_deg"][2])
+    assert tr.meta == {"controller": "pd"} and tr.units["gain_P"] == "1/s2"
+    with pytest.raises(ValueError):
+        TraceBuilder().append_row({"x": 1.0})

@@ -1,0 +1,320 @@
+"""RerunLogger / log_trace: write .rrd files and read them back with rerun's own reader.
+
+rerun-sdk 0.41: ``rerun.chunk.RrdReader(path).stream().to_chunks()`` yields the
+stored chunks (entity_path, num_rows, is_static, to_record_batch()).
+"""
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import rerun as rr
+from rerun.chunk import RrdReader
+from scipy.spatial.transform import Rotation
+
+from fmus.common import quaternion as Q
+from orchestrator.rerun_log import SERIES, SIM_TIMELINE, RerunLogger, log_trace, rerun_rotation_xyzw
+from orchestrator.trace import Trace, synthetic_trace
+
+N_2H = 721  # 2 h at 10 s, both ends included
+
+TEMPORAL_ALWAYS = {
+    "/timeseries/theta_err_deg",
+    "/timeseries/q_err",
+    "/timeseries/omega_BN_B",
+    "/timeseries/m_cmd_B",
+    "/timeseries/torque/tau_mag_B",
+    "/timeseries/torque/tau_gg_B",
+    "/timeseries/torque/tau_aero_B",
+    "/world/sat",
+    "/world/earth",
+    "/world/sat/b_B",
+    "/world/sat/m_cmd_B",
+    "/map/sat",
+}
+STATIC_ALWAYS = {
+    "/world",
+    "/world/earth/globe",
+    "/world/earth/graticule",
+    "/world/N_axes",
+    "/world/sat/body",
+    "/world/sat/axes",
+    "/map/graticule",
+    "/info",
+}
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _rerun_strict():
+    """Make rerun raise on bad input instead of logging a warning and dropping the data."""
+    before = rr.strict_mode()
+    rr.set_strict_mode(True)
+    yield
+    rr.set_strict_mode(before)
+
+
+class Rrd:
+    """What a .rrd holds, read with rerun.chunk.RrdReader."""
+
+    def __init__(self, path):
+        reader = RrdReader(path)
+        self.n_recordings = len(reader.recordings())
+        self.n_blueprints = len(reader.blueprints())
+        self.chunks = reader.stream().to_chunks()
+        self.temporal_rows: Counter = Counter()
+        self.static: set[str] = set()
+        self.timelines: set[str] = set()
+        for c in self.chunks:
+            if c.is_static:
+                self.static.add(c.entity_path)
+            else:
+                self.temporal_rows[c.entity_path] += c.num_rows
+                self.timelines.update(c.timeline_names)
+
+    def column(self, entity: str, component: str, width: int) -> tuple[np.ndarray, np.ndarray]:
+        """(sim_time in s, values (N, width)) of one temporal component, sorted by time."""
+        ts, vals = [], []
+        for c in self.chunks:
+            if c.entity_path != entity or c.is_static:
+                continue
+            rb = c.to_record_batch()
+            ts.append(rb.column(SIM_TIMELINE).cast(pa.int64()).to_numpy())
+            col = rb.column(component)
+            while pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type) or pa.types.is_large_list(col.type):
+                col = col.flatten()
+            vals.append(np.asarray(col, dtype=float).reshape(-1, width))
+        t = np.concatenate(ts) * 1e-9
+        v = np.concatenate(vals)
+        order = np.argsort(t, kind="stable")
+        return t[order], v[order]
+
+    def static_strips(self, prefix: str, component: str, width: int) -> list[np.ndarray]:
+        """Every strip of the static LineStrips entities under prefix, in segment order."""
+        out = []
+        for c in sorted((c for c in self.chunks if c.is_static and c.entity_path.startswith(prefix)), key=lambda c: c.entity_path):
+            col = c.to_record_batch().column(component)  # list<list<fixed_size_list[width]>>
+            for row in col.to_pylist():
+                for strip in row:
+                    out.append(np.asarray(strip, dtype=float).reshape(-1, width))
+        return out
+
+
+@pytest.fixture(scope="module")
+def trace_full() -> Trace:
+    return synthetic_trace(7200.0, 10.0, gains=True, srp=True)
+
+
+@pytest.fixture(scope="module")
+def rrd_full(trace_full, tmp_path_factory) -> Rrd:
+    path = tmp_path_factory.mktemp("rrd") / "full.rrd"
+    assert log_trace(trace_full, path) == path
+    return Rrd(path)
+
+
+def test_log_trace_entity_paths_and_counts(rrd_full, trace_full):
+    assert len(trace_full) == N_2H
+    rrd = rrd_full
+    assert rrd.n_recordings == 1
+    assert rrd.n_blueprints == 1
+    assert rrd.timelines == {SIM_TIMELINE}
+    expected = TEMPORAL_ALWAYS | {"/timeseries/torque/tau_srp_B", "/timeseries/gain_P", "/timeseries/gain_D"}
+    assert set(rrd.temporal_rows) == expected
+    assert all(rrd.temporal_rows[e] == N_2H for e in expected), rrd.temporal_rows
+    assert STATIC_ALWAYS <= rrd.static
+    assert any(e.startswith("/world/orbit/seg_") for e in rrd.static)
+    assert any(e.startswith("/map/track/seg_") for e in rrd.static)
+
+
+def test_logged_values_and_timeline(rrd_full, trace_full):
+    t, q = rrd_full.column("/timeseries/q_err", "Scalars:scalars", 4)
+    np.testing.assert_allclose(t, trace_full.t_s, atol=1e-9)
+    np.testing.assert_allclose(q, trace_full.vector("q_err", "wxyz"), rtol=0, atol=1e-12)
+    t, r_km = rrd_full.column("/world/sat", "Transform3D:translation", 3)
+    np.testing.assert_allclose(r_km, trace_full.vector("r_N") * 1e-3, rtol=1e-6)  # stored as float32
+    _, th = rrd_full.column("/timeseries/theta_err_deg", "Scalars:scalars", 1)
+    np.testing.assert_allclose(th[:, 0], trace_full["theta_err_deg"])
+
+
+def test_orbit_path_and_ground_track(rrd_full, trace_full):
+    (orbit,) = rrd_full.static_strips("/world/orbit/", "LineStrips3D:strips", 3)
+    assert orbit.shape == (N_2H, 3)
+    np.testing.assert_allclose(orbit, trace_full.vector("r_N") * 1e-3, rtol=1e-6)
+    strips = rrd_full.static_strips("/map/track/", "LineStrips2D:strips", 2)
+    assert len(strips) >= 2  # 2 h crosses the ±180° seam at least once
+    for s in strips:
+        assert np.all(np.abs(np.diff(s[:, 0])) <= 180.0)
+    pts = np.vstack(strips)
+    assert pts.shape[0] == N_2H
+    np.testing.assert_allclose(np.sort(-pts[:, 1]), np.sort(trace_full["lat_deg"]), atol=1e-4)  # logged as (lon, −lat)
+
+
+def test_streaming_log_step_batches(tmp_path, trace_full):
+    """Row-by-row logging in batches gives the same content as log_trace."""
+    path = tmp_path / "stream.rrd"
+    cols = trace_full.columns
+    names = [k for k in cols if k != "t_s"]
+    with RerunLogger(mode="file", path=path, meta=trace_full.meta, batch_rows=50, flush_interval_s=1e9) as lg:
+        for i in range(len(trace_full)):
+            lg.log_step(cols["t_s"][i], {k: cols[k][i] for k in names})
+    assert lg.n_rows == N_2H
+    rrd = Rrd(path)
+    assert all(rrd.temporal_rows[e] == N_2H for e in TEMPORAL_ALWAYS)
+    n_batches = -(-N_2H // 50)
+    assert sum(1 for c in rrd.chunks if c.entity_path == "/world/sat" and not c.is_static) == n_batches
+    t, w = rrd.column("/timeseries/omega_BN_B", "Scalars:scalars", 3)
+    np.testing.assert_allclose(t, trace_full.t_s, atol=1e-9)
+    np.testing.assert_allclose(w, trace_full.vector("omega_BN_B"))
+    # orbit segments join up: consecutive segments share their end point
+    segs = rrd.static_strips("/world/orbit/", "LineStrips3D:strips", 3)
+    assert len(segs) == n_batches
+    joined = np.vstack([segs[0]] + [s[1:] for s in segs[1:]])
+    np.testing.assert_allclose(joined, trace_full.vector("r_N") * 1e-3, rtol=1e-6)
+
+
+def test_optional_columns_skipped(tmp_path):
+    tr = synthetic_trace(600.0, 10.0, gains=False, srp=False)
+    rrd = Rrd(log_trace(tr, tmp_path / "min.rrd"))
+    assert set(rrd.temporal_rows) == TEMPORAL_ALWAYS
+    # a trace with only time series: no world/map entities at all
+    cols = {k: v for k, v in tr.columns.items() if k == "t_s" or k.startswith(("theta_err", "q_err", "omega"))}
+    rrd = Rrd(log_trace(Trace(columns=cols), tmp_path / "ts.rrd"))
+    assert set(rrd.temporal_rows) == {"/timeseries/theta_err_deg", "/timeseries/q_err", "/timeseries/omega_BN_B"}
+    assert not any(e.startswith(("/world", "/map")) for e in rrd.static)
+
+
+def test_series_table_matches_architecture_names():
+    for entity, (base, comps) in SERIES.items():
+        assert entity.endswith(base)
+        assert comps in (None, "xyz", "wxyz")
+
+
+# ----------------------------------------------------------------- rotations
+def _random_unit_quaternions(n: int, seed: int = 1) -> np.ndarray:
+    q = np.random.default_rng(seed).normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def test_scalar_first_last_round_trip_against_scipy():
+    q = _random_unit_quaternions(200)
+    xyzw = Q.to_scalar_last(q)
+    np.testing.assert_array_equal(xyzw[:, 3], q[:, 0])
+    np.testing.assert_array_equal(xyzw[:, :3], q[:, 1:])
+    # SciPy (scalar last) sees the same rotation; back to scalar first (up to sign)
+    back = Rotation.from_quat(xyzw).as_quat()
+    back_wxyz = np.column_stack([back[:, 3], back[:, :3]])
+    sign = np.sign(np.sum(back_wxyz * q, axis=1, keepdims=True))
+    np.testing.assert_allclose(back_wxyz * sign, q, atol=1e-12)
+
+
+def test_eq_2_7_dcm_is_transpose_of_standard_rotation():
+    """to_dcm(q) (N→B) equals R(q).T, so the body→N rotation rerun needs is q itself."""
+    q = _random_unit_quaternions(50, seed=2)
+    R_std = Rotation.from_quat(Q.to_scalar_last(q)).as_matrix()
+    np.testing.assert_allclose(Q.to_dcm_array(q), np.transpose(R_std, (0, 2, 1)), atol=1e-12)
+    R_rr = Rotation.from_quat(rerun_rotation_xyzw(q)).as_matrix()  # what rerun applies child→parent
+    v_B = np.random.default_rng(3).normal(size=(50, 3))
+    v_N = np.einsum("nji,nj->ni", Q.to_dcm_array(q), v_B)  # dcm_BN.T @ v_B
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", R_rr, v_B), v_N, atol=1e-12)
+    # the conjugate would rotate the other way
+    R_conj = Rotation.from_quat(Q.to_scalar_last(Q.conjugate(q))).as_matrix()
+    assert not np.allclose(np.einsum("nij,nj->ni", R_conj, v_B), v_N, atol=1e-3)
+
+
+def test_stored_transform_puts_body_vectors_in_inertial_frame(rrd_full, trace_full):
+    """The quaternion in the .rrd maps body components (b_B arrow) to N like dcm_BN.T."""
+    _, q_stored = rrd_full.column("/world/sat", "Transform3D:quaternion", 4)
+    _, arrow_B = rrd_full.column("/world/sat/b_B", "Arrows3D:vectors", 3)
+    q_BN = trace_full.vector("q_BN", "wxyz")
+    np.testing.assert_allclose(q_stored, Q.to_scalar_last(q_BN), atol=1e-6)  # float32
+    R = Rotation.from_quat(q_stored).as_matrix()  # standard active, child→parent
+    arrow_N = np.einsum("nij,nj->ni", R, arrow_B)
+    expected_N = np.einsum("nji,nj->ni", Q.to_dcm_array(q_BN), arrow_B)
+    np.testing.assert_allclose(arrow_N, expected_N, rtol=1e-4, atol=1e-3)  # km; float32 storage
+    # the Earth transform is a z rotation by the Greenwich angle: r_N → ECEF longitude
+    _, q_earth = rrd_full.column("/world/earth", "Transform3D:quaternion", 4)
+    r_N = trace_full.vector("r_N")
+    r_E = np.einsum("nji,nj->ni", Rotation.from_quat(q_earth).as_matrix(), r_N)  # R.T @ r_N
+    lon = np.degrees(np.arctan2(r_E[:, 1], r_E[:, 0]))
+    dlon = (lon - trace_full["lon_deg"] + 180.0) % 360.0 - 180.0
+    assert np.max(np.abs(dlon)) < 1e-3
+
+
+def test_bad_arguments(tmp_path):
+    with pytest.raises(ValueError):
+        RerunLogger(mode="file")
+    with pytest.raises(ValueError):
+        RerunLogger(mode="tcp", path=tmp_path / "x.rrd")
+    lg = RerunLogger(mode="file", path=tmp_path / "c.rrd")
+    lg.close()
+    lg.close()  # idempotent
+    with pytest.raises(RuntimeError):
+        lg.log_step(0.0, {"theta_err_deg": 1.0})
+
+
+# ----------------------------------------------------------------- connect mode
+def test_connect_mode_streams_to_a_grpc_server(tmp_path):
+    """mode="connect" against a headless `rerun --save out.rrd --port P` (a gRPC sink, no viewer)."""
+    import os
+    import signal
+    import socket
+    import subprocess
+    import time
+    import warnings
+    from pathlib import Path
+
+    import rerun_cli
+
+    # The real binary, not the .venv/bin/rerun Python wrapper: killing the wrapper would
+    # orphan the server. Own session, so the whole group is killed in `finally`.
+    exe = Path(rerun_cli.__file__).with_name("rerun")
+    if not exe.exists():
+        pytest.skip("rerun CLI binary not found")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = tmp_path / "received.rrd"
+    proc = subprocess.Popen(
+        [str(exe), "--save", str(out), "--port", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 10.0
+        while True:  # wait for the server to listen
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+                break
+            except OSError:
+                if time.monotonic() > deadline or proc.poll() is not None:
+                    pytest.skip("could not start `rerun --save` server")
+                time.sleep(0.05)
+        tr = synthetic_trace(600.0, 10.0)
+        cols = tr.columns
+        names = [k for k in cols if k != "t_s"]
+        with RerunLogger(mode="connect", addr=f"127.0.0.1:{port}", batch_rows=16) as lg:
+            for i in range(len(tr)):
+                lg.log_step(cols["t_s"][i], {k: cols[k][i] for k in names})
+        deadline = time.monotonic() + 10.0
+        rows = 0
+        while rows < len(tr) and time.monotonic() < deadline:
+            time.sleep(0.1)
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # the server's file has no footer until it exits
+                    rows = Rrd(out).temporal_rows["/world/sat"]
+            except Exception:
+                rows = 0
+        assert rows == len(tr)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
