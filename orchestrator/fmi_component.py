@@ -21,6 +21,37 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
 _EXTRACTED: dict = {}
+_BY_NAME: dict = {}
+_COUNTER = 0
+_CALLBACKS = None
+
+
+def _dispatch(env, instance_name, status, category, message):
+    name = instance_name.decode("utf-8", "replace") if instance_name else ""
+    text = message.decode("utf-8", "replace") if message else ""
+    comp = _BY_NAME.get(name)
+    if comp is not None:
+        comp._on_log(status, text)
+    else:
+        print(f"[{STATUS[status] if status < 6 else status}] {name}: {text}", file=sys.stderr)
+
+
+def _shared_callbacks():
+    """One fmi2CallbackFunctions for the process (FMPy's logger proxy is a singleton)."""
+    global _CALLBACKS
+    if _CALLBACKS is None:
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(_dispatch)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(cb))
+        except Exception:  # FMPy without the C logger proxy: messages arrive unformatted
+            pass
+        _CALLBACKS = cb
+    return _CALLBACKS
 
 
 class FmuError(RuntimeError):
@@ -47,32 +78,24 @@ class FmuComponent:
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.log: list[tuple[int, str]] = []
         self._echo_level = {"ok": 0, "warning": 1, "error": 3, "none": 9}[log_level]
+        # FMPy's C logger proxy holds one callback per process: one shared logger
+        # dispatches messages to the component by (unique) instance name.
+        global _COUNTER
+        _COUNTER += 1
+        self.instance_name = instance_name if instance_name not in _BY_NAME else f"{instance_name}#{_COUNTER}"
+        _BY_NAME[self.instance_name] = self
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.instance_name)
         self._callbacks = self._make_callbacks()
         self.fmu.instantiate(loggingOn=True, callbacks=self._callbacks)
 
     def _make_callbacks(self):
-        """FMI callbacks whose logger keeps every message (errors can then quote the FMU)."""
+        return _shared_callbacks()
 
-        def logger(env, instance_name, status, category, message):
-            text = message.decode("utf-8", "replace")
-            self.log.append((status, text))
-            if status >= self._echo_level:
-                print(f"[{STATUS[status] if status < 6 else status}] {text}", file=sys.stderr)
-
-        cb = fmi2CallbackFunctions()
-        self._logger_ref = fmi2CallbackLoggerTYPE(logger)
-        cb.logger = self._logger_ref
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(cb))
-        except Exception:  # FMPy without the C logger proxy: messages arrive unformatted
-            pass
-        return cb
+    def _on_log(self, status, text):
+        self.log.append((status, text))
+        if status >= self._echo_level:
+            print(f"[{STATUS[status] if status < 6 else status}] {text}", file=sys.stderr)
 
     def last_error(self) -> str:
         """The most recent error/fatal message the FMU logged (or '')."""
@@ -139,6 +162,7 @@ class FmuComponent:
             self.fmu.terminate()
         finally:
             self.fmu.freeInstance()
+            _BY_NAME.pop(self.instance_name, None)
 
 
 def clear_extraction_cache():

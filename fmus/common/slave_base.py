@@ -56,6 +56,7 @@ class CubeSatSlave(Fmi2Slave):
         self.values: dict = {}
         self.units: dict = {}
         self.failed = False
+        self.failure = ""
 
     # -- registration ---------------------------------------------------------
     def add_real(self, name, unit, description, causality, start=0.0, variability=None, initial=None):
@@ -147,17 +148,19 @@ class CubeSatSlave(Fmi2Slave):
     def guarded(self, fn, *args):
         """Run fn; on a bad input log it through the FMI logger and signal fmi2Error."""
         if self.failed:
-            self.log(f"{self.instance_name}: instance is in an error state after an earlier failure",
-                     Fmi2Status.error)
+            self.log(f"{self.instance_name}: instance is in an error state after an earlier failure: "
+                     f"{self.failure}", Fmi2Status.error)
             return False
         try:
             return fn(*args)
         except ValueError as exc:
             self.failed = True
+            self.failure = str(exc)
             self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
             return False
         except Exception as exc:  # any other failure is a model error, still reported
             self.failed = True
+            self.failure = repr(exc)
             self.log(f"{self.instance_name}: internal error {exc!r}\n{traceback.format_exc()}", Fmi2Status.error)
             return False
 

@@ -307,20 +307,8 @@ class CubeSatPlant:
                          (wx * wy * (ix - iy) + tz) / iz])
         return quaternion.kinematics(q, w), wdot
 
-    def do_step(self, dt_s: float, m_cmd_B_Am2) -> None:
-        """Advance by dt_s holding the clipped dipole m_cmd_B_Am2 (A·m²) constant.
-
-        Raises ValueError naming dt_s / m_cmd_B_Am2 for invalid inputs, and
-        leaves the state untouched if the step fails (SGP4 error, non-finite state).
-        """
-        dt = _scalar("dt_s", dt_s, positive=True)
-        m = torques.clip_dipole(_vec("m_cmd_B_Am2", m_cmd_B_Am2, 3), self._m_max)
-        n = max(1, math.ceil(dt / self._max_step - 1e-9))
-        h = dt / n
-        t0 = self._t
-        env = self._step_environment(t0, dt, n)
-        stack, lit = env["stack_N"], env["lit"].tolist()
-        q, w = self._q, self._w
+    def _rk4(self, q, w, stack, lit, m, n, h, t0, dt):
+        """n classical RK4 substeps of length h; q normalised after each (eq 2.14, 2.17)."""
         for k in range(n):
             j = 2 * k
             s0, s1, s2 = stack[j], stack[j + 1], stack[j + 2]
@@ -336,6 +324,28 @@ class CubeSatPlant:
                 raise ValueError(f"t_s={t0 + (k + 1) * h!r}: integration produced a non-finite "
                                  f"state (dt_s={dt!r}, m_cmd_B_Am2={m!r}); state left at t_s={t0!r}")
             q = q / nq
+        return q, w
+
+    def do_step(self, dt_s: float, m_cmd_B_Am2) -> None:
+        """Advance by dt_s holding the clipped dipole m_cmd_B_Am2 (A·m²) constant.
+
+        Raises ValueError naming dt_s / m_cmd_B_Am2 for invalid inputs, and
+        leaves the state untouched if the step fails (SGP4 error, non-finite state).
+        """
+        dt = _scalar("dt_s", dt_s, positive=True)
+        m = torques.clip_dipole(_vec("m_cmd_B_Am2", m_cmd_B_Am2, 3), self._m_max)
+        n = max(1, math.ceil(dt / self._max_step - 1e-9))
+        h = dt / n
+        t0 = self._t
+        env = self._step_environment(t0, dt, n)
+        stack, lit = env["stack_N"], env["lit"].tolist()
+        q, w = self._q, self._w
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):   # finiteness checked in _rk4
+                q, w = self._rk4(q, w, stack, lit, m, n, h, t0, dt)
+        except OverflowError:
+            raise ValueError(f"t_s={t0!r}: integration overflowed (dt_s={dt!r}, m_cmd_B_Am2={m!r}); "
+                             f"state left at t_s={t0!r}") from None
         last = slice(2 * n, 2 * n + 1)
         env_now = {k: (v[last] if isinstance(v, np.ndarray) else v) for k, v in env.items()}
         env_now = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in env_now.items()}

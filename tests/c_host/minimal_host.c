@@ -67,8 +67,9 @@ int main(int argc, char **argv)
     }
     void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (!lib) {
-        fprintf(stderr, "minimal_host: dlopen failed: %s\n", dlerror());
-        printf("DLOPEN FAILED %s\n", dlerror());
+        const char *err = dlerror();
+        fprintf(stderr, "minimal_host: dlopen failed: %s\n", err);
+        printf("DLOPEN FAILED %s\n", err);
         return 1;
     }
     LOAD(fmi2Instantiate)

@@ -1,0 +1,120 @@
+"""Shared control code: eq 3.9 projection, saturation, error vector, duty cycle."""
+import math
+
+import numpy as np
+import pytest
+
+from fmus.common import quaternion as quat
+from fmus.control.duty_cycle import DutyCycle
+from fmus.control.error_vector import error_vector
+from fmus.control.projection import dipole_from_torque, saturate
+from fmus.controller_pd.law import make_pd_controller
+
+rng = np.random.default_rng(7)
+
+
+def test_projection_perpendicular_and_torque_component():
+    """M ⊥ B, and M × B equals the component of τ_des perpendicular to B (eq 3.9)."""
+    for _ in range(1000):
+        b = rng.normal(size=3) * 3e-5
+        tau = rng.normal(size=3) * 1e-7
+        m = dipole_from_torque(tau, b)
+        assert abs(m @ b) <= 1e-12 * np.linalg.norm(m) * np.linalg.norm(b)
+        tau_perp = tau - (tau @ b) / (b @ b) * b
+        np.testing.assert_allclose(np.cross(m, b), tau_perp, rtol=1e-10, atol=1e-20)
+
+
+def test_zero_field_gives_zero_dipole():
+    assert np.all(dipole_from_torque([1e-7, 2e-7, 3e-7], [0.0, 0.0, 0.0]) == 0.0)
+
+
+def test_saturation_styles():
+    m = np.array([0.1, -0.02, 0.05])
+    np.testing.assert_allclose(saturate(m, 0.04, "clip"), [0.04, -0.02, 0.04])
+    s = saturate(m, 0.04, "scale")
+    np.testing.assert_allclose(s, m * 0.4)
+    with pytest.raises(ValueError, match="saturation"):
+        saturate(m, 0.04, "bogus")
+
+
+def test_error_vector_conventions():
+    q = np.array([-0.5, 0.5, 0.5, 0.5])
+    np.testing.assert_allclose(error_vector(q, "raw"), [0.5, 0.5, 0.5])
+    np.testing.assert_allclose(error_vector(q, "shortest"), [-0.5, -0.5, -0.5])
+    with pytest.raises(ValueError, match="error_sign"):
+        error_vector(q, "x")
+
+
+def test_quaternion_product_matches_dcm_composition():
+    for _ in range(100):
+        a = quat.normalize(rng.normal(size=4))
+        b = quat.normalize(rng.normal(size=4))
+        # q_CN = q_BN ⊗ q_CB  ⇒  dcm_CN = dcm_CB · dcm_BN (eq 2.2 with eq 2.7)
+        np.testing.assert_allclose(quat.to_dcm(quat.multiply(a, b)), quat.to_dcm(b) @ quat.to_dcm(a), atol=1e-12)
+
+
+def test_duty_cycle_schedule():
+    dc = DutyCycle(50.0, 20.0)
+    assert dc.is_on(0.0) and dc.is_on(49.9) and not dc.is_on(50.0) and not dc.is_on(69.9) and dc.is_on(70.0)
+    assert dc.next_switch_s(0.0) == 50.0 and dc.next_switch_s(50.0) == 70.0 and dc.next_switch_s(60.0) == 70.0
+    with pytest.raises(ValueError, match="t_on_s"):
+        DutyCycle(-1.0, 20.0)
+    with pytest.raises(ValueError, match="t_off_s"):
+        DutyCycle(50.0, float("nan"))
+
+
+def _drive(ctrl, times, state_fn):
+    out = []
+    for t in times:
+        q, w, b = state_fn(t)
+        ctrl.sample(t, q, w, b)
+        out.append((t, ctrl.outputs()["m_cmd_B"].copy()))
+    return out
+
+
+def _state(t):
+    ang = 1e-3 * t
+    q = quat.from_axis_angle([1, 2, 3], 0.8 + ang)
+    w = np.array([1e-3, 5e-3 * math.cos(ang), 2e-3])
+    b = 3e-5 * np.array([math.cos(ang), math.sin(ang), 0.5])
+    return q, w, b
+
+
+@pytest.mark.parametrize("dt", [1.0, 10.0, 7.0, 13.0, 70.0 / 3.0])
+def test_duty_cycle_any_step(dt):
+    """Same measurements and on/off pattern for divisible and non-divisible steps.
+
+    With a step that does not divide t_on or t_off the switch happens at the
+    first communication point at or after the boundary.
+    """
+    ref = dict(_drive(make_pd_controller(), np.arange(0.0, 700.0, 1.0), _state))
+    ctrl = make_pd_controller()
+    times = np.arange(0.0, 700.0, dt)
+    for t, m in _drive(ctrl, times, _state):
+        k = math.floor(t / 70.0 + 1e-12)
+        on = t - 70.0 * k < 50.0
+        if not on:
+            assert np.all(m == 0.0), t
+        else:
+            assert np.any(m != 0.0)
+            # the held dipole is the one measured at the first point of this cycle
+            t_meas = times[times >= 70.0 * k][0]
+            if t_meas == 70.0 * k:  # measured exactly at the boundary: equals the 1-s reference
+                np.testing.assert_array_equal(m, ref[70.0 * k])
+
+
+def test_measurement_redone_when_inputs_change_at_same_instant():
+    ctrl = make_pd_controller()
+    ctrl.sample(0.0, [1, 0, 0, 0], [0, 0, 0], [0, 0, 0])
+    assert np.all(ctrl.outputs()["m_cmd_B"] == 0)
+    ctrl.sample(0.0, *_state(0.0))
+    assert np.any(ctrl.outputs()["m_cmd_B"] != 0)
+    m0 = ctrl.outputs()["m_cmd_B"].copy()
+    ctrl.sample(10.0, *_state(10.0))  # later in the same on-window: held
+    np.testing.assert_array_equal(ctrl.outputs()["m_cmd_B"], m0)
+
+
+def test_controller_rejects_non_finite_inputs():
+    ctrl = make_pd_controller()
+    with pytest.raises(ValueError, match="omega_BN_B"):
+        ctrl.sample(0.0, [1, 0, 0, 0], [float("nan"), 0, 0], [1e-5, 0, 0])

@@ -1,0 +1,214 @@
+"""CubeSatPlant: invariants, convergence, validation, state round trip, outputs."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from fmus.common import quaternion
+from fmus.dynamics import torques
+from fmus.dynamics.plant import (CubeSatPlant, PlantParameters, Q_D_DESIGN, Q_ERR0_DESIGN,
+                                 DEFAULT_MAX_STEP_S)
+
+I = np.array((8.817e-4, 9.804e-4, 1.035e-3))
+
+
+def _angle_deg(q1, q2):
+    """Rotation angle between attitudes, precise near zero (2 asin |v_err|)."""
+    qe = quaternion.error_quaternion(q1, q2)
+    return np.degrees(2.0 * np.arcsin(np.minimum(1.0, np.linalg.norm(qe[..., 1:], axis=-1))))
+
+
+def test_default_initial_attitude_is_design_case():
+    p = PlantParameters()
+    q0 = np.array(p.q0_BN)
+    assert np.linalg.norm(q0) == pytest.approx(1.0, abs=1e-15)
+    qe = quaternion.error_quaternion(Q_D_DESIGN, q0)
+    assert np.allclose(qe, np.array(Q_ERR0_DESIGN) / np.linalg.norm(Q_ERR0_DESIGN), atol=1e-4)
+    assert math.degrees(quaternion.error_angle_rad(qe)) == pytest.approx(60.0, abs=0.05)
+
+
+def test_torque_free_conservation_10h():
+    plant = CubeSatPlant(PlantParameters(gravity_gradient=False, aero=False, solar=False))
+    def invariants():
+        w = plant.omega_BN_B
+        H_N = quaternion.to_dcm(plant.q_BN).T @ (I * w)   # angular momentum in N
+        return 0.5 * np.sum(I * w * w), H_N
+    E0, H0 = invariants()
+    worst_E = worst_H = worst_q = 0.0
+    for _ in range(600):                                  # 10 h at 60 s
+        plant.do_step(60.0, (0.0, 0.0, 0.0))
+        E, H = invariants()
+        worst_E = max(worst_E, abs(E / E0 - 1.0))
+        worst_H = max(worst_H, np.linalg.norm(H - H0) / np.linalg.norm(H0))
+        worst_q = max(worst_q, abs(np.linalg.norm(plant.q_BN) - 1.0))
+        assert np.all(plant.outputs()["tau_gg_B"] == 0.0)
+    assert plant.t_s == pytest.approx(36000.0)
+    assert worst_E < 1e-9 and worst_H < 1e-9 and worst_q < 1e-12
+
+
+@pytest.mark.parametrize("dt_s,duration_s", [(10.0, 7200.0), (7.0, 3600.0)])
+def test_step_halving_convergence(dt_s, duration_s):
+    """Halving max_step_s changes the attitude by < 0.01° at every communication step.
+
+    Design case with GG and aero, and a crude held-dipole PD law so that the
+    dipole switches at every communication point. (Run for 10 h in the report:
+    default 1 s vs 0.5 s differ by < 1e-5° uncontrolled.)
+    """
+    def run(max_step):
+        plant = CubeSatPlant(PlantParameters(aero=True, max_step_s=max_step))
+        qs = []
+        for _ in range(int(duration_s / dt_s)):
+            o = plant.outputs()
+            qe = quaternion.error_quaternion(Q_D_DESIGN, o["q_BN"])
+            tau = -(1e-5 * I * qe[1:] * np.sign(qe[0]) + 8e-3 * I * o["omega_BN_B"])
+            b = o["b_B_T"]
+            plant.do_step(dt_s, np.cross(b, tau) / (b @ b))
+            qs.append(plant.q_BN)
+        return np.array(qs)
+    a, b = run(DEFAULT_MAX_STEP_S), run(DEFAULT_MAX_STEP_S / 2)
+    assert np.max(_angle_deg(a, b)) < 0.01
+
+
+def test_outputs_consistent_with_state():
+    plant = CubeSatPlant(PlantParameters(aero=True, solar=True))
+    for _ in range(30):
+        plant.do_step(10.0, (0.05, -0.01, 0.02))
+    o = plant.outputs()
+    assert set(o) == {"q_BN", "omega_BN_B", "b_B_T", "r_N_m", "v_N_mps", "lat_deg", "lon_deg", "alt_m",
+                      "tau_mag_B", "tau_gg_B", "tau_aero_B", "tau_srp_B"}
+    env = plant._environment(np.array([plant.t_s]))
+    dcm = quaternion.to_dcm(plant.q_BN)
+    assert np.allclose(o["b_B_T"], dcm @ env["b_N_T"][0], rtol=1e-12, atol=0)
+    assert np.allclose(o["r_N_m"], env["r_N_m"][0], rtol=0, atol=1e-6)
+    m = np.array([0.04, -0.01, 0.02])                     # clipped x at m_max
+    assert np.allclose(plant.m_held_B_Am2, m)
+    assert np.allclose(o["tau_mag_B"], np.cross(m, o["b_B_T"]), rtol=1e-12, atol=0)
+    assert np.allclose(o["tau_gg_B"], torques.gravity_gradient(dcm @ o["r_N_m"], tuple(I)), rtol=1e-12)
+    assert 300e3 < o["alt_m"] < 500e3 and -52 < o["lat_deg"] < 52 and -180 <= o["lon_deg"] <= 180
+    # disturbances are small (thesis §2.3: ≤ 6e-9 N m worst case), control ~1e-6
+    for k in ("tau_gg_B", "tau_aero_B", "tau_srp_B"):
+        assert 0 < np.linalg.norm(o[k]) < 6.2e-9
+    assert np.linalg.norm(o["tau_mag_B"]) < 0.04 * math.sqrt(3) * 6e-5
+
+
+def test_lookahead_matches_plain_evaluation():
+    a = CubeSatPlant(PlantParameters(aero=True))
+    b = CubeSatPlant(PlantParameters(aero=True, env_lookahead_steps=1))
+    for k in range(150):
+        dt = 10.0 if k % 37 else 3.0                     # changing dt forces cache misses
+        a.do_step(dt, (0.01, 0.0, -0.02))
+        b.do_step(dt, (0.01, 0.0, -0.02))
+    assert np.allclose(a.q_BN, b.q_BN, rtol=0, atol=1e-14)
+    assert np.allclose(a.outputs()["b_B_T"], b.outputs()["b_B_T"], rtol=1e-13, atol=0)
+
+
+def test_get_set_state_bit_identical_continuation():
+    plant = CubeSatPlant(PlantParameters(aero=True, solar=True))
+    for _ in range(20):
+        plant.do_step(10.0, (0.01, 0.02, -0.03))
+    snap = plant.get_state()
+    out0 = plant.outputs()
+
+    def trajectory(p):
+        rows = []
+        for k in range(40):
+            p.do_step(10.0 if k % 2 else 1.0, (0.03 * math.sin(k), -0.02, 0.01))
+            o = p.outputs()
+            rows.append(np.concatenate([o["q_BN"], o["omega_BN_B"], o["b_B_T"], o["tau_gg_B"], [p.t_s]]))
+        return np.array(rows)
+    first = trajectory(plant)
+    plant.set_state(snap)
+    assert all(np.array_equal(out0[k], v) for k, v in plant.outputs().items())
+    again = trajectory(plant)
+    assert np.array_equal(first, again)
+    other = CubeSatPlant(PlantParameters(aero=True, solar=True))
+    other.set_state(snap)
+    assert np.array_equal(first, trajectory(other))
+
+
+@pytest.mark.parametrize("field,value", [
+    ("inertia_B_kgm2", (0.0, 1e-3, 1e-3)),
+    ("inertia_B_kgm2", (-1e-3, 1e-3, 1e-3)),
+    ("inertia_B_kgm2", (1e-3, 1e-3, 3e-3)),              # triangle inequality
+    ("inertia_B_kgm2", (1e-3, float("nan"), 1e-3)),
+    ("inertia_B_kgm2", (1e-3, 1e-3)),
+    ("q0_BN", (0.0, 0.0, 0.0, 0.0)),
+    ("q0_BN", (1.0, float("nan"), 0.0, 0.0)),
+    ("omega0_BN_B_radps", (0.0, float("inf"), 0.0)),
+    ("rho_kgpm3", -1.0),
+    ("drag_coefficient", float("nan")),
+    ("face_area_B_m2", (0.01, -0.01, 0.01)),
+    ("cp_offset_B_m", (0.0, 0.0, float("inf"))),
+    ("m_max_Am2", float("nan")),
+    ("max_step_s", 0.0),
+    ("max_step_s", float("inf")),
+    ("gravity_gradient", "yes"),
+    ("env_lookahead_steps", 0),
+    ("tle_line1", "1 38852U garbage"),
+    ("tle_line2", "2 38852  51.6410 325.7682 0013500 294.8127  65.1873 15.58000000 21508"),
+    ("start_epoch", "2013-02-30T00:00:00Z"),
+])
+def test_bad_parameters_raise_naming_field(field, value):
+    params = dataclasses.replace(PlantParameters(), **{field: value})
+    with pytest.raises(ValueError, match=f"^{field}="):
+        params.validate()
+    with pytest.raises(ValueError, match=f"^{field}="):
+        CubeSatPlant(params)
+
+
+def test_unreachable_start_epoch_raises():
+    with pytest.raises(ValueError, match="^start_epoch="):
+        CubeSatPlant(PlantParameters(start_epoch="2017-06-01T00:00:00Z"))
+
+
+@pytest.mark.parametrize("dt,m,field", [
+    (0.0, (0, 0, 0), "dt_s"), (-1.0, (0, 0, 0), "dt_s"), (float("nan"), (0, 0, 0), "dt_s"),
+    (float("inf"), (0, 0, 0), "dt_s"), (1.0, (0, float("nan"), 0), "m_cmd_B_Am2"),
+    (1.0, (0, 0, float("inf")), "m_cmd_B_Am2"), (1.0, (0, 0), "m_cmd_B_Am2"),
+])
+def test_bad_step_inputs_raise_and_keep_state(dt, m, field):
+    plant = CubeSatPlant()
+    plant.do_step(5.0, (0.01, 0, 0))
+    before = plant.get_state()
+    with pytest.raises(ValueError, match=f"^{field}="):
+        plant.do_step(dt, m)
+    after = plant.get_state()
+    assert after["t_s"] == before["t_s"] and np.array_equal(after["q_BN"], before["q_BN"])
+    assert np.array_equal(after["omega_BN_B"], before["omega_BN_B"])
+    assert after["m_held_B_Am2"] == before["m_held_B_Am2"]
+
+
+def test_non_finite_step_raises_and_keeps_state():
+    plant = CubeSatPlant(PlantParameters(m_max_Am2=1e308))
+    plant.do_step(1.0, (0.0, 0.0, 0.0))
+    before = plant.get_state()
+    with pytest.raises(ValueError, match="non-finite"):
+        plant.do_step(100.0, (1e308, 1e308, 1e308))
+    assert plant.t_s == before["t_s"]
+    assert np.array_equal(plant.q_BN, before["q_BN"]) and np.array_equal(plant.omega_BN_B, before["omega_BN_B"])
+    plant.do_step(1.0, (0.0, 0.0, 0.0))                      # still usable
+    assert np.all(np.isfinite(plant.q_BN))
+
+
+def test_orbit_failure_inside_step_keeps_state(monkeypatch):
+    plant = CubeSatPlant()
+    before = plant.get_state()
+    def boom(t):
+        raise ValueError("t_s=1.0: SGP4 error 6 (the satellite has decayed)")
+    monkeypatch.setattr(plant.orbit, "state", boom)
+    with pytest.raises(ValueError, match="^t_s="):
+        plant.do_step(1.0, (0, 0, 0))
+    assert plant.t_s == before["t_s"] and np.array_equal(plant.q_BN, before["q_BN"])
+
+
+def test_uneven_substeps():
+    """dt not a multiple of max_step: n = ceil(dt/max_step) equal substeps; time lands exactly."""
+    plant = CubeSatPlant(PlantParameters(max_step_s=0.75))
+    plant.do_step(2.0, (0, 0, 0))
+    plant.do_step(0.3, (0, 0, 0))
+    assert plant.t_s == 2.3
+    ref = CubeSatPlant(PlantParameters(max_step_s=0.01))
+    ref.do_step(2.0, (0, 0, 0))
+    ref.do_step(0.3, (0, 0, 0))
+    assert _angle_deg(plant.q_BN, ref.q_BN) < 1e-8

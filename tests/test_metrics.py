@@ -1,0 +1,40 @@
+"""Metrics of eqs 4.3–4.4 against analytic cases."""
+import math
+
+import numpy as np
+import pytest
+
+from fmus.common import quaternion as quat
+from orchestrator.metrics import K1, K2, K3, compute_metrics, settling_time
+
+
+def _attitudes(theta_deg, q_d):
+    return np.array([quat.multiply(q_d, quat.from_axis_angle([0.3, -1.0, 0.2], math.radians(a))) for a in theta_deg])
+
+
+def test_linear_decay_has_closed_form_averages_and_crossing():
+    # θ(t) = 60° (1 − t/T) on [0, T]: mean 30°, last θ > 10° at t = 5T/6 (exact for linear data)
+    T = 3600.0
+    t = np.linspace(0.0, T, 37)
+    theta = 60.0 * (1.0 - t / T)
+    q_d = quat.normalize([0.9679, 0.0, 0.1, -0.2306])
+    w = np.tile([3e-4, 0.0, 4e-4], (t.size, 1))  # |ω| = 5e-4
+    m = compute_metrics(t, _attitudes(theta, q_d), w, q_d)
+    assert m.theta_ave_deg == pytest.approx(30.0, abs=1e-9)
+    assert m.omega_ave == pytest.approx(5e-4, rel=1e-12)
+    assert m.t_f == pytest.approx(5.0 * T / 6.0, abs=1e-6)
+    assert m.J == pytest.approx(K1 * 5e-4 + K2 * 30.0 + K3 * 5.0 * T / 6.0, rel=1e-12)
+
+
+def test_settling_time_edge_cases():
+    t = np.array([0.0, 10.0, 20.0, 30.0])
+    assert settling_time(t, [1.0, 2.0, 3.0, 4.0]) == 0.0            # never above θ_max
+    assert settling_time(t, [1.0, 2.0, 3.0, 40.0]) == 30.0          # still above at the end
+    assert settling_time(t, [20.0, 5.0, 15.0, 5.0]) == pytest.approx(25.0)  # the LAST crossing
+
+
+def test_error_angle_uses_shortest_rotation():
+    q_d = quat.normalize([1.0, 0.0, 0.0, 0.0])
+    q = np.array([[-0.9, 0.0, 0.0, math.sqrt(1 - 0.81)]])
+    m = compute_metrics([0.0, 1.0], np.vstack([q, q]), np.zeros((2, 3)), q_d)
+    assert m.theta_ave_deg == pytest.approx(math.degrees(2 * math.acos(0.9)))
