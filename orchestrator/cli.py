@@ -47,7 +47,8 @@ def _cmd_compare(args):
     from .compare import compare
 
     scn = _scenario_from(args)
-    compare(scn, Path(args.out), Path(args.fmu_dir), rerun=not args.no_rerun)
+    compare(scn, Path(args.out), Path(args.fmu_dir), rerun=not args.no_rerun,
+            results_md=Path(args.results_md) if args.results_md else None)
     return 0
 
 
@@ -56,6 +57,23 @@ def _cmd_snapshots(args):
 
     scn = _scenario_from(args)
     run_snapshots(scn, Path(args.out), Path(args.fmu_dir))
+    return 0
+
+
+def _cmd_fmu_docs(args):
+    from .fmu_docs import update_readme
+
+    build_all(Path(args.fmu_dir), progress=lambda s: None)
+    changed = update_readme(Path(args.readme), Path(args.fmu_dir))
+    print(f"{args.readme}: {'updated' if changed else 'up to date'}")
+    return 0
+
+
+def _cmd_study(args):
+    from .study import run_study
+
+    scn = _scenario_from(args)
+    run_study(scn, Path(args.out), Path(args.fmu_dir))
     return 0
 
 
@@ -113,12 +131,23 @@ def make_parser():
     _add_scenario_args(p, controller=False)
     p.add_argument("--out", default="out/compare")
     p.add_argument("--no-rerun", action="store_true")
+    p.add_argument("--results-md", help="also write the reproduction report (make run: docs/results.md)")
     p.set_defaults(fn=_cmd_compare)
 
     p = sub.add_parser("snapshots", help="rerun every design snapshot of thesis chapter 5")
     _add_scenario_args(p, controller=False)
     p.add_argument("--out", default="out/snapshots")
     p.set_defaults(fn=_cmd_snapshots)
+
+    p = sub.add_parser("study", help="evidence for the open conventions: error sign, LQR mapping, orbit phase")
+    _add_scenario_args(p, controller=False)
+    p.add_argument("--out", default="out/study")
+    p.set_defaults(fn=_cmd_study)
+
+    p = sub.add_parser("fmu-docs", help="rewrite the README's FMU variable tables from the built FMUs")
+    p.add_argument("--readme", default="README.md")
+    p.add_argument("--fmu-dir", default=str(DEFAULT_OUT))
+    p.set_defaults(fn=_cmd_fmu_docs)
 
     p = sub.add_parser("design-lqr", help="LQR design tool (eq 2.34 averaged, Bryson's rule, CARE)",
                        add_help=False)

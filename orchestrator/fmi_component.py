@@ -55,7 +55,15 @@ def _shared_callbacks():
 
 
 class FmuError(RuntimeError):
-    """An FMU call failed; the message carries the FMU's log lines."""
+    """An FMU call failed; the message carries the FMU's last error message.
+
+    ``status`` is the fmi2Status the call returned (3 = fmi2Error), ``call`` its name.
+    """
+
+    def __init__(self, message, status=None, call=""):
+        super().__init__(message)
+        self.status = status
+        self.call = call
 
 
 def _extracted(path: Path):
@@ -146,7 +154,7 @@ class FmuComponent:
             return fn(*args, **kwargs)
         except FMICallException as exc:
             msg = self.last_error() or str(exc)
-            raise FmuError(f"{self.path.stem} FMU, {what}: {msg}") from None
+            raise FmuError(f"{self.path.stem} FMU, {what}: {msg}", getattr(exc, "status", None), what) from None
 
     def initialize(self, parameters: dict, start_time: float = 0.0, stop_time: float | None = None):
         self._call("setupExperiment", self.fmu.setupExperiment, startTime=start_time, stopTime=stop_time)

@@ -80,6 +80,9 @@ def source_hash(spec: FmuSpec) -> str:
         h.update(f.read_bytes())
     h.update("\n".join(spec.requirements).encode())
     h.update(Path(__file__).read_bytes())
+    from .fmu_shim import shim_fingerprint
+
+    h.update(shim_fingerprint().encode())
     return h.hexdigest()[:10]
 
 
@@ -127,7 +130,12 @@ def build_fmu(name: str, out_dir: Path = DEFAULT_OUT, force: bool = False) -> Pa
             sys.path.remove(str(tmp))
             for mod in [m for m in sys.modules if m == pkg or m.startswith(pkg + ".") or m == script.stem]:
                 del sys.modules[mod]
-        shutil.copy2(built, target)
+        tmp_target = target.with_suffix(".fmu.partial")
+        shutil.copy2(built, tmp_target)
+        from .fmu_shim import install_shim
+
+        install_shim(tmp_target)
+        tmp_target.replace(target)  # atomic: a concurrent reader never sees a half-written FMU
     (out_dir / f"{spec.name}.stamp.json").write_text(json.dumps({"hash": source_hash(spec), "package": pkg}))
     return target
 

@@ -84,7 +84,7 @@ def controller_parameters(scn) -> dict:
     p = _vec("q_d", scn["attitude.q_d"], "wxyz")
     p["m_max_Am2"] = scn["spacecraft.m_max_Am2"]
     p["saturation"] = scn["controller.saturation"]
-    p["error_sign"] = scn["controller.error_sign"]
+    p["error_sign"] = c["error_sign"]
     if name in ("pd", "lqr"):
         p["t_on_s"] = c["t_on_s"]
         p["t_off_s"] = c["t_off_s"]

@@ -40,7 +40,7 @@ def scenario_summary(scn) -> dict:
         "gravity_gradient": scn["disturbances.gravity_gradient"],
         "solar": scn["disturbances.solar"],
         "cp_offset_B_m": scn["disturbances.cp_offset_B_m"],
-        "error_sign": scn["controller.error_sign"],
+        "error_sign": scn.controller_params()["error_sign"],
         "saturation": scn["controller.saturation"],
         "start_epoch": scn["orbit.start_epoch"],
         "tle": [scn["orbit.tle_line1"], scn["orbit.tle_line2"]],

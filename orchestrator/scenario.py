@@ -38,7 +38,8 @@ RANGES = {
     "disturbances.drag_coefficient": (_nonneg, "must be ≥ 0"),
     "disturbances.face_area_B_m2": (lambda v: all(x >= 0 for x in v), "areas must be ≥ 0 m²"),
     "integrator.max_step_s": (_nonneg, "must be ≥ 0 s (0 = plant default)"),
-    "controller.error_sign": (lambda v: v in ("shortest", "raw"), "must be 'shortest' or 'raw'"),
+    **{f"controller.{c}.error_sign": (lambda v: v in ("shortest", "raw"), "must be 'shortest' or 'raw'")
+       for c in CONTROLLERS},
     "controller.saturation": (lambda v: v in ("clip", "scale"), "must be 'clip' or 'scale'"),
     "controller.pd.P": (_nonneg, "must be ≥ 0"),
     "controller.pd.D": (_nonneg, "must be ≥ 0"),

@@ -182,10 +182,10 @@ def test_fmu_runs_from_a_copy_in_a_fresh_process(fmu_dir, tmp_path, name, output
 def _init_error(fmu_dir, name, params, match):
     comp = FmuComponent(fmu_path(name, fmu_dir), f"{name}_bad", log_level="none")
     try:
-        with pytest.raises(FmuError, match=match):
+        with pytest.raises(FmuError, match=match) as info:
             comp.initialize(params)
-            comp.do_step(0.0, 10.0)
-        assert any(s >= 3 for s, _ in comp.log)
+        assert info.value.status == 3 and info.value.call == "exitInitializationMode"  # fmi2Error
+        assert any(s == 3 for s, _ in comp.log)
     finally:
         comp.close()
 
@@ -221,8 +221,9 @@ def test_non_finite_input_gives_error_and_no_nan_state(fmu_dir, name, var, value
         out_names = comp.names("output")
         before = comp.get_real(comp.refs(out_names))
         comp.set({var: value})
-        with pytest.raises(FmuError, match=var.rsplit("_", 1)[0]):
+        with pytest.raises(FmuError, match=var.rsplit("_", 1)[0]) as info:
             comp.do_step(10.0, 10.0)
+        assert info.value.status == 3  # fmi2Error, not Discard/Fatal
         after = comp.get_real(comp.refs(out_names))
         assert np.all(np.isfinite(after))
         np.testing.assert_array_equal(before, after)

@@ -122,3 +122,38 @@ def to_scalar_last(q) -> np.ndarray:
     """[w, x, y, z] → [x, y, z, w] (the order rerun and SciPy use). Vectorised."""
     q = np.asarray(q, dtype=float)
     return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
+
+
+# --------------------------------------------------------------------------
+# Scalar fast paths (plain floats, no NumPy): for the inner loop of the plant's
+# Runge–Kutta stages, where NumPy's per-call overhead on 3- and 4-vectors costs
+# more than the arithmetic. Same conventions as the functions above.
+
+def dcm_scalar(w: float, x: float, y: float, z: float) -> tuple:
+    """Row-major entries (d00, d01, d02, d10, …, d22) of eq 2.7 for q/|q|.
+
+    Homogeneous form of :func:`to_dcm` divided by |q|², so q need not be unit
+    (an RK4 stage's intermediate quaternion is not): for a unit q it equals
+    ``to_dcm(q)`` to rounding. Raises ZeroDivisionError for q = 0.
+    """
+    ww, xx, yy, zz = w * w, x * x, y * y, z * z
+    s = 1.0 / (ww + xx + yy + zz)
+    t = 2.0 * s
+    xy, wz, xz, wy, yz, wx = x * y, w * z, x * z, w * y, y * z, w * x
+    return ((ww + xx - yy - zz) * s, (xy + wz) * t, (xz - wy) * t,
+            (xy - wz) * t, (ww - xx + yy - zz) * s, (yz + wx) * t,
+            (xz + wy) * t, (yz - wx) * t, (ww - xx - yy + zz) * s)
+
+
+def rotate_to_body_scalar(q_BN, v_N) -> tuple:
+    """Scalar :func:`rotate_to_body`: v_B = dcm_BN(q_BN/|q_BN|) v_N as a tuple of floats."""
+    d00, d01, d02, d10, d11, d12, d20, d21, d22 = dcm_scalar(*q_BN)
+    x, y, z = v_N
+    return (d00 * x + d01 * y + d02 * z, d10 * x + d11 * y + d12 * z, d20 * x + d21 * y + d22 * z)
+
+
+def kinematics_scalar(w: float, x: float, y: float, z: float,
+                      p: float, r: float, s: float) -> tuple:
+    """Scalar :func:`kinematics`: (ẇ, ẋ, ẏ, ż) = ½ q ⊗ [0, ω] for q = (w, x, y, z), ω = (p, r, s)."""
+    return (-0.5 * (x * p + y * r + z * s), 0.5 * (w * p + y * s - z * r),
+            0.5 * (w * r - x * s + z * p), 0.5 * (w * s + x * r - y * p))

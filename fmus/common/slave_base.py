@@ -117,6 +117,34 @@ class CubeSatSlave(Fmi2Slave):
             )
         )
 
+    # -- fast batched access (pythonfmu calls one getter per variable otherwise) ----
+    def _real_names(self):
+        names = getattr(self, "_vr_real_names", None)
+        if names is None:
+            names = {vr: v.name for vr, v in self.vars.items() if isinstance(v, Real)}
+            self._vr_real_names = names
+        return names
+
+    def get_real(self, vrs):
+        names = self._real_names()
+        try:
+            keys = [names[vr] for vr in vrs]
+        except KeyError as exc:
+            raise TypeError(f"Variable with valueReference={exc.args[0]} is not of type Real!") from None
+        self.before_get()
+        values = self.values
+        return [float(values[k]) for k in keys]
+
+    def set_real(self, vrs, values):
+        names = self._real_names()
+        store = self.values
+        for vr, value in zip(vrs, values):
+            name = names.get(vr)
+            if name is None or self.vars[vr].causality == Fmi2Causality.output:
+                raise TypeError(f"Variable with valueReference={vr} is not a settable Real")
+            store[name] = value
+        self.after_set(None)
+
     def _get_value(self, name):
         self.before_get()
         return self.values[name]

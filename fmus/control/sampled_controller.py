@@ -21,6 +21,9 @@ from .duty_cycle import DutyCycle
 from .error_vector import ERROR_SIGNS, error_vector
 from .projection import SATURATION_STYLES, dipole_from_torque, saturate
 
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False
+
 #: Desired attitude of scenario.md (Table 5.1), normalised at use.
 Q_DESIRED_DEFAULT = (0.9679, 0.0, 0.1, -0.2306)
 
@@ -71,7 +74,7 @@ class _State:
     t_next_switch_s: float = 0.0
     zero_field: bool = False
     t_measured_s: float = float("nan")
-    measured_inputs: np.ndarray = field(default_factory=lambda: np.zeros(10))
+    measured_inputs: tuple = ()
 
 
 class SampledController:
@@ -94,21 +97,25 @@ class SampledController:
         nominal start. While time stays at that measurement instant, new inputs
         (a master that sets fresher values at the same instant) redo it; once
         time has moved on, the held dipole is final. Idempotent for a given
-        (t, inputs).
+        (t, inputs). Non-finite inputs raise ValueError naming the input.
         """
-        q = check_finite_vector("q_BN", q_BN, 4)
-        w = check_finite_vector("omega_BN_B", omega_BN_B, 3)
-        b = check_finite_vector("b_B", b_B_T, 3)
+        inputs = tuple(float(x) for x in q_BN) + tuple(float(x) for x in omega_BN_B) + \
+            tuple(float(x) for x in b_B_T)
+        if len(inputs) != 10:
+            raise ValueError(f"inputs={inputs}: expected q_BN (4), omega_BN_B (3), b_B (3)")
+        for i, x in enumerate(inputs):
+            if not math.isfinite(x):
+                name = "q_BN" if i < 4 else ("omega_BN_B" if i < 7 else "b_B")
+                raise ValueError(f"{name}={list(inputs[:4] if i < 4 else inputs[4:7] if i < 7 else inputs[7:])}: "
+                                 "must be finite")
         s = self.state
         k = self.cycle.cycle_index(t_s)
-        inputs = np.concatenate([q, w, b])
-        same_instant = s.t_measured_s == t_s and not np.array_equal(inputs, s.measured_inputs)
-        if k != s.last_cycle or same_instant:
-            self._measure(q, w, b)
+        if k != s.last_cycle or (s.t_measured_s == t_s and inputs != s.measured_inputs):
+            self._measure(np.array(inputs[:4]), np.array(inputs[4:7]), np.array(inputs[7:]))
             s.last_cycle = k
             s.t_measured_s = t_s
             s.measured_inputs = inputs
-        s.m_cmd_B = s.m_on_B.copy() if self.cycle.is_on(t_s) else np.zeros(3)
+        s.m_cmd_B = s.m_on_B if self.cycle.is_on(t_s) else _ZERO3
         s.t_next_switch_s = self.cycle.next_switch_s(t_s)
 
     def _measure(self, q, w, b) -> None:

@@ -26,6 +26,8 @@ class ControllerSlave(CubeSatSlave):
 
     default_t_on_s = 50.0
     default_t_off_s = 20.0
+    #: default of the error_sign parameter (docs/control_conventions.md)
+    default_error_sign = "shortest"
     #: False when the law carries its own timing (the fuzzy genome)
     timing_parameters = True
 
@@ -54,7 +56,7 @@ class ControllerSlave(CubeSatSlave):
         self.add_real("m_max_Am2", "A.m2", "magnetorquer limit per axis", par, 0.04)
         self.add_string("saturation", "dipole saturation: 'clip' per axis or 'scale' the vector", "clip")
         self.add_string("error_sign", "attitude error vector: 'shortest' flips v_err when w_err<0, 'raw' does not",
-                        "shortest")
+                        self.default_error_sign)
         self.add_law_parameters()
 
     # -- to be provided by each controller -------------------------------------
@@ -135,7 +137,8 @@ class ControllerSlave(CubeSatSlave):
         if not step_size > 0.0:
             raise ModelInputError(f"step_size={step_size!r}: must be > 0 s")
         self.time = float(current_time)
-        self._sample()
+        if self._dirty:  # inputs set since the last sample at this instant
+            self._sample()
         self.time = float(current_time) + float(step_size)
         self._sample()
         self._dirty = False

@@ -48,8 +48,13 @@ def design_from(genome: str = "gen90", design_json: str = "") -> FuzzyDesign:
 
 def make_fuzzy_controller(genome: str = "gen90", design_json: str = "", inertia_kgm2=INERTIA_DEFAULT,
                           defuzz: str = "sampled", n_points: int = DEFAULT_N_POINTS, **settings) -> SampledController:
-    """Fuzzy gain-scheduled PD; timing (t_on, t_off) from the design; default: the gen-90 design of §5.3.6."""
+    """Fuzzy gain-scheduled PD; timing (t_on, t_off) from the design; default: the gen-90 design of §5.3.6.
+
+    The default error_sign is 'raw' (v_err as integrated), the convention that
+    reproduces the fuzzy row of Table 5.2 better (docs/control_conventions.md).
+    """
     design = design_from(genome, design_json)
+    settings.setdefault("error_sign", "raw")
     settings.setdefault("t_on_s", float(design.t_on_s))
     settings.setdefault("t_off_s", float(design.t_off_s))
     law = FuzzyLaw(design, tuple(inertia_kgm2), defuzz, n_points)

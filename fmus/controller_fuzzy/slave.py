@@ -19,6 +19,7 @@ class CubeSatFuzzyController(ControllerSlave):
                    "(eqs 4.1-4.2) schedule P and D of eq 3.6; timing and FIS from a 222-digit genome (Table 4.3)")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=36000.0, step_size=10.0)
     timing_parameters = False
+    default_error_sign = "raw"
 
     def add_law_parameters(self):
         par = Fmi2Causality.parameter

@@ -6,13 +6,26 @@ CubeSat under the magnetic control torque (eq 2.18) and the disturbance torques
 of §2.3 (gravity gradient eq 2.23, aerodynamic drag eq 2.21, optional solar
 pressure eq 2.22), along an SGP4 orbit (§2.5.2) in the IGRF field (§2.5.1).
 
-Integration: fixed-step classical Runge–Kutta 4. A communication step dt_s is
-split into n = ceil(dt_s / max_step_s) equal substeps h = dt_s / n (so h ≤
-max_step_s even when max_step_s does not divide dt_s); the quaternion is
-normalised after every substep. Orbit and field do not depend on the attitude,
-so SGP4 and IGRF are evaluated for all 2n + 1 RK4 nodes t + k·h/2 of a
-communication step in one vectorised call; inside the stages only the rotation
-of those N-frame vectors into B depends on the state.
+Integration: classical Runge–Kutta 4 with a rate-adaptive number of equal
+substeps. A communication step dt_s is split into
+
+    n = max(ceil(dt_s / max_step_s), ceil(dt_s · |ω| / max_angle_rad))
+
+equal substeps h = dt_s / n, |ω| the body rate at the start of the step (so n
+is a deterministic function of the state and dt_s). The first bound resolves
+the time variation of the environment (orbit period ~5550 s, gravity gradient
+and field along the orbit), the second the rotation of the N-frame vectors in
+body axes, which is what limits RK4's accuracy here (the torques are tiny, the
+body-frame field and position rotate at |ω|). The quaternion is normalised
+after every substep. The step-halving tests in tests/test_dynamics_plant.py
+fix the defaults.
+
+Orbit and field do not depend on the attitude, so SGP4 and IGRF are evaluated
+for all RK4 nodes t + k·h/2 of a communication step — and, by look-ahead, of
+the following steps of the same dt and n — in one vectorised call (IGRF is the
+dominant cost, ~9 µs per point). Inside the stages only the rotation of those
+N-frame vectors into B depends on the state; the stages are plain-float Python
+(NumPy's per-call overhead on 3-vectors would cost more than the arithmetic).
 
 The commanded dipole is clipped per axis at ±m_max and held constant over the
 communication step (zero-order hold, §4.3.2).

@@ -1,0 +1,47 @@
+"""Run several co-simulations, in parallel worker processes, each writing its own folder."""
+from __future__ import annotations
+
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from .fmu_build import DEFAULT_OUT
+
+
+def _job(args):
+    label, tree, source, out_dir, fmu_dir, rerun, plots = args
+    from .runs import run_to_dir
+    from .scenario import Scenario
+
+    res = run_to_dir(Scenario(tree, source), out_dir, Path(fmu_dir), rerun="file" if rerun else None,
+                     plots=plots, progress=False)
+    return label, res.metrics.as_dict(), res.wall_s.get("total", 0.0)
+
+
+def run_batch(jobs, fmu_dir=DEFAULT_OUT, workers: int | None = None, rerun: bool = True, plots: bool = True,
+              log=print):
+    """jobs: list of (label, Scenario, out_dir). Returns {label: metrics dict}, in job order.
+
+    One line per finished run (a progress log that works on terminals and in CI logs).
+    """
+    workers = workers or min(len(jobs), os.cpu_count() or 1)
+    args = [(label, scn.tree, scn.source, str(out), str(fmu_dir), rerun, plots) for label, scn, out in jobs]
+    results = {}
+    t0 = time.perf_counter()
+    if workers <= 1:
+        for i, a in enumerate(args, 1):
+            label, m, wall = _job(a)
+            results[label] = m
+            log(f"[{i}/{len(args)}] {label}: J = {m['J']:.6f}  ({wall:.1f} s)")
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            futs = {ex.submit(_job, a): a[0] for a in args}
+            for i, f in enumerate(as_completed(futs), 1):
+                label, m, wall = f.result()
+                results[label] = m
+                log(f"[{i}/{len(args)}] {label}: J = {m['J']:.6f}  ({wall:.1f} s)")
+    log(f"{len(args)} runs in {time.perf_counter() - t0:.1f} s")
+    sys.stdout.flush()
+    return {label: results[label] for label, _, _ in jobs}

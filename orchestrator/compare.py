@@ -1,0 +1,85 @@
+"""`compare`: the thesis's Tables 5.2/5.3, our numbers beside the published ones (make run's job)."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from .batch import run_batch
+from .fmu_build import DEFAULT_OUT, build_all
+from .runs import THESIS_RESULTS
+from .trace import read_csv
+
+CONTROLLERS = ("fuzzy", "lqr", "pd")
+LABELS = {"pd": "Simple PD", "lqr": "LQR", "fuzzy": "Fuzzy"}
+CASES = ((False, "GG"), (True, "GG+aero"))
+KEYS = ("theta_ave_deg", "omega_ave", "t_f", "J")
+
+
+def _fmt(key, v):
+    return {"theta_ave_deg": f"{v:.2f}", "omega_ave": f"{v:.3e}", "t_f": f"{v:.1f}", "J": f"{v:.6f}"}[key]
+
+
+def comparison_rows(results):
+    rows = []
+    for aero, case in CASES:
+        for c in CONTROLLERS:
+            ours = results[(c, aero)]
+            th = THESIS_RESULTS[(c, aero)]
+            row = {"case": case, "controller": LABELS[c]}
+            for k in KEYS:
+                row[f"{k}_ours"] = ours[k]
+                row[f"{k}_thesis"] = th[k]
+            rows.append(row)
+    return rows
+
+
+def ranking(results, aero):
+    return sorted(CONTROLLERS, key=lambda c: results[(c, aero)]["J"])
+
+
+def markdown_table(rows, results):
+    head = ("| case | controller | θ_ave (deg) ours / thesis | ω_ave (rad/s) ours / thesis | "
+            "t_f (s) ours / thesis | J ours / thesis |\n|---|---|---|---|---|---|\n")
+    body = ""
+    for r in rows:
+        body += f"| {r['case']} | {r['controller']} | " + " | ".join(
+            f"{_fmt(k, r[k + '_ours'])} / {_fmt(k, r[k + '_thesis'])}" for k in KEYS) + " |\n"
+    rank = ""
+    for aero, case in CASES:
+        ours = " < ".join(LABELS[c] for c in ranking(results, aero))
+        thesis = " < ".join(LABELS[c] for c in sorted(CONTROLLERS, key=lambda c: THESIS_RESULTS[(c, aero)]["J"]))
+        rank += f"- {case}: ours {ours}; thesis {thesis} (by J, best first)\n"
+    return head + body + "\nRanking:\n\n" + rank
+
+
+def compare(scn, out_dir: Path, fmu_dir: Path = DEFAULT_OUT, rerun: bool = True, workers=None,
+            results_md: Path | None = None):
+    """All three controllers × {GG, GG+aero}; writes comparison.md/.csv, overlay plots and per-run folders."""
+    from .plots import plot_overlay
+
+    out_dir = Path(out_dir)
+    build_all(fmu_dir, progress=lambda s: None)
+    jobs = []
+    for aero, case in CASES:
+        for c in CONTROLLERS:
+            s = scn.with_overrides({"run.controller": c, "disturbances.aero": aero})
+            jobs.append(((c, aero), s, out_dir / f"{c}_{'ggaero' if aero else 'gg'}"))
+    print(f"compare: {len(jobs)} co-simulations of {scn['run.hours']} h -> {out_dir}")
+    results = run_batch(jobs, fmu_dir, workers=workers, rerun=rerun)
+    rows = comparison_rows(results)
+    with open(out_dir / "comparison.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    table = markdown_table(rows, results)
+    (out_dir / "comparison.md").write_text(table)
+    for aero, case in CASES:
+        traces = {LABELS[c]: read_csv(out_dir / f"{c}_{'ggaero' if aero else 'gg'}" / "trace.csv")
+                  for c in CONTROLLERS}
+        plot_overlay(traces, out_dir, name=f"overlay_{'ggaero' if aero else 'gg'}")
+    print(table)
+    if results_md is not None:
+        from .results_doc import write_results_md
+
+        write_results_md(Path(results_md), table, scn, out_dir)
+    return results
