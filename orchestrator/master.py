@@ -107,6 +107,12 @@ def controller_parameters(scn) -> dict:
     return p
 
 
+def _theta_deg(q_d, y) -> float:
+    """Error angle 2·acos(|w_err|) of the plant attitude y[0:4] (deg); w_err = (conj(q_d) ⊗ q)_w."""
+    w = q_d[0] * y[0] + q_d[1] * y[1] + q_d[2] * y[2] + q_d[3] * y[3]
+    return math.degrees(2.0 * math.acos(min(1.0, abs(w))))
+
+
 @dataclass
 class RunResult:
     trace: Trace
@@ -157,6 +163,7 @@ def run_closed_loop(scn, fmu_dir: Path = DEFAULT_OUT, on_row=None, progress: boo
         t = 0.0
         k_grid = 0
         tol = 1e-9 * max(1.0, t_end)
+        q_d = quat.normalize(scn["attitude.q_d"])
         while True:
             t0 = time.perf_counter()
             y = plant.fmu.getReal(p_out)
@@ -166,6 +173,7 @@ def run_closed_loop(scn, fmu_dir: Path = DEFAULT_OUT, on_row=None, progress: boo
             t2 = time.perf_counter()
             plant.fmu.setReal(p_in, [c[i] for i in dip_idx])
             row = dict(zip(names, [t, *y, *c]))
+            row["theta_deg"] = _theta_deg(q_d, y)
             builder.append_row(row)
             t3 = time.perf_counter()
             if on_row is not None:

@@ -82,9 +82,12 @@ def plot_run(trace: Trace, out_dir: str | Path, *, prefix: str = "", dpi: int = 
         fig.suptitle(_title(trace, "error quaternion"))
         paths.append(_save(fig, out / f"{prefix}q_err.png", dpi))
 
-    if "theta_err_deg" in trace:
+    if "theta_deg" in trace or "theta_err_deg" in trace:
         fig, (ax,) = new()
-        ax.plot(th, trace["theta_err_deg"], color="k", lw=1.0)
+        if "theta_deg" in trace:  # the plant's error angle at every communication point
+            ax.plot(th, trace["theta_deg"], color="k", lw=1.0, label="θ (plant)")
+        if "theta_err_deg" in trace:  # what the controller measured, held between measurements
+            ax.plot(th, trace["theta_err_deg"], color="0.6", lw=0.7, ls=":", label="θ at the last measurement")
         ax.axhline(THETA_MAX_DEG, color="tab:red", ls="--", lw=0.8, label=f"θ_max = {THETA_MAX_DEG:g}°")
         ax.set_ylabel("θ error (deg)")
         ax.set_ylim(0, 180)
@@ -146,8 +149,9 @@ def plot_overlay(
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     for label, tr in traces.items():
         th = _hours(tr)
-        if "theta_err_deg" in tr:
-            ax1.plot(th, tr["theta_err_deg"], lw=1.0, label=label)
+        col = "theta_deg" if "theta_deg" in tr else ("theta_err_deg" if "theta_err_deg" in tr else None)
+        if col:
+            ax1.plot(th, tr[col], lw=1.0, label=label)
         if tr.has_vector("omega_BN_B"):
             w = np.linalg.norm(tr.vector("omega_BN_B"), axis=1)
             (ax2.semilogy if log_omega else ax2.plot)(th, w, lw=1.0, label=label)

@@ -102,6 +102,7 @@ _WRGB = [(110, 110, 110), *_RGB]
 
 #: Time-series groups: entity path → (column base, components or None for a scalar column).
 SERIES: dict[str, tuple[str, str | None]] = {
+    "timeseries/theta_deg": ("theta_deg", None),
     "timeseries/theta_err_deg": ("theta_err_deg", None),
     "timeseries/q_err": ("q_err", _WXYZ),
     "timeseries/omega_BN_B": ("omega_BN_B", _XYZ),
@@ -115,7 +116,8 @@ SERIES: dict[str, tuple[str, str | None]] = {
 }
 
 _SERIES_TITLES = {
-    "timeseries/theta_err_deg": "θ error (deg)",
+    "timeseries/theta_deg": "θ error of the plant attitude (deg)",
+    "timeseries/theta_err_deg": "θ at the controller's last measurement (deg)",
     "timeseries/q_err": "error quaternion q_err",
     "timeseries/omega_BN_B": "ω_BN (rad/s, body)",
     "timeseries/m_cmd_B": "dipole m_cmd (A·m², body)",
@@ -172,7 +174,8 @@ def make_blueprint(present: set[str] | None = None) -> rrb.Blueprint:
     have = (lambda e: True) if present is None else (lambda e: e in present)
     plots = [
         rrb.TimeSeriesView(origin=e, name=_SERIES_TITLES[e])
-        for e in ("timeseries/theta_err_deg", "timeseries/q_err", "timeseries/omega_BN_B", "timeseries/m_cmd_B")
+        for e in ("timeseries/theta_deg", "timeseries/theta_err_deg", "timeseries/q_err", "timeseries/omega_BN_B",
+                  "timeseries/m_cmd_B")
         if have(e)
     ]
     torques = [

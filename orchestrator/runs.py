@@ -24,7 +24,8 @@ THESIS_RESULTS = {
 def add_derived_columns(result: RunResult, q_d) -> None:
     """Add θ(t) of the plant attitude (deg) and |ω| (rad/s) to the trace."""
     tr = result.trace
-    tr.columns["theta_deg"] = error_angle_deg(tr.vector("q_BN", "wxyz"), q_d)
+    if "theta_deg" not in tr:
+        tr.columns["theta_deg"] = error_angle_deg(tr.vector("q_BN", "wxyz"), q_d)
     tr.units["theta_deg"] = "deg"
     tr.columns["omega_norm"] = np.linalg.norm(tr.vector("omega_BN_B"), axis=1)
     tr.units["omega_norm"] = "rad/s"

@@ -53,6 +53,8 @@ _BASE_UNITS: dict[str, str] = {
     "m_cmd_B": "A.m2",
     "q_err": "1",
     "theta_err_deg": "deg",
+    "theta_deg": "deg",
+    "omega_norm": "rad/s",
     "tau_des_B": "N.m",
     "gain_P": "1/s2",
     "gain_D": "1/s",

@@ -157,3 +157,30 @@ def kinematics_scalar(w: float, x: float, y: float, z: float,
     """Scalar :func:`kinematics`: (ẇ, ẋ, ẏ, ż) = ½ q ⊗ [0, ω] for q = (w, x, y, z), ω = (p, r, s)."""
     return (-0.5 * (x * p + y * r + z * s), 0.5 * (w * p + y * s - z * r),
             0.5 * (w * r - x * s + z * p), 0.5 * (w * s + x * r - y * p))
+
+
+def multiply_scalar(a, b) -> tuple:
+    """Scalar :func:`multiply`: a ⊗ b for two 4-sequences of floats (eq 2.2)."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return (w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2)
+
+
+def exp_scalar(vx: float, vy: float, vz: float) -> tuple:
+    """Unit quaternion of the rotation vector v (angle |v| about v/|v|): [cos(|v|/2), sin(|v|/2) v/|v|].
+
+    ``q ⊗ exp_scalar(ω h)`` is the exact solution of eq 2.14 after a time h at a
+    constant body rate ω. Series form below |v| = 1e-4 (error < 1e-18).
+    """
+    a2 = vx * vx + vy * vy + vz * vz
+    if a2 < 1e-8:
+        c = 1.0 - a2 / 8.0
+        s = 0.5 - a2 / 48.0
+    else:
+        a = math.sqrt(a2)
+        c = math.cos(0.5 * a)
+        s = math.sin(0.5 * a) / a
+    return (c, s * vx, s * vy, s * vz)

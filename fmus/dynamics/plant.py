@@ -35,7 +35,6 @@ B = body principal axes; ``dcm_BN`` maps N components to B (eq 2.7).
 """
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass, field
 
@@ -43,7 +42,7 @@ import numpy as np
 
 from ..common import quaternion
 from . import igrf, torques
-from .constants import DAY_S, OMEGA_E_RADPS, R_EARTH_M
+from .constants import DAY_S, MU_E_M3PS2, OMEGA_E_RADPS, R_EARTH_M
 from .orbit import Orbit, validate_tle
 from .timescale import decimal_year_array, ecef_to_teme, gmst_rad, parse_utc, teme_to_ecef
 
@@ -58,10 +57,16 @@ Q_ERR0_DESIGN = (0.8660, 0.2811, -0.2008, 0.3614)
 TLE_LINE1_RAIKO_RECONSTRUCTED = "1 38852U 98067CN  13050.88445773  .00040000  00000-0  38000-3 0  9999"
 TLE_LINE2_RAIKO_RECONSTRUCTED = "2 38852  51.6410 325.7682 0013500 294.8127  65.1873 15.58000000 21507"
 
-#: Default RK4 substep (s). Chosen by step halving on the default scenario
-#: (see tests/test_dynamics_plant.py and the module report): halving it changes
-#: the attitude after 10 h by far less than 0.01°.
-DEFAULT_MAX_STEP_S = 1.0
+#: Default largest RK4 substep (s): resolves the environment's time variation
+#: (orbit period ~5550 s). Chosen with DEFAULT_MAX_ANGLE_RAD by step halving on
+#: the design case and a spun-up body (tests/test_dynamics_plant.py): halving
+#: both changes the attitude after 10 h by far less than 0.01°.
+DEFAULT_MAX_STEP_S = 10.0
+#: Default largest body rotation per RK4 substep (rad), |ω|·h ≤ this.
+DEFAULT_MAX_ANGLE_RAD = 0.05
+#: Upper bound on the substeps of one communication step (guards against a
+#: runaway rate making a step unboundedly slow).
+MAX_SUBSTEPS_PER_STEP = 10_000_000
 
 #: Look-ahead of the environment cache: at a cache miss, SGP4/IGRF are evaluated
 #: for the nodes of up to this many future steps of the same dt in one call.
@@ -124,7 +129,8 @@ class PlantParameters:
     face_area_B_m2: tuple = (0.01, 0.01, 0.01)                 # S_x, S_y, S_z
     cp_offset_B_m: tuple = (1e-3, 1e-3, 1e-3)                  # δ (scenario.md default)
     m_max_Am2: float = 0.04                                    # per-axis dipole limit (ArduSat)
-    max_step_s: float = DEFAULT_MAX_STEP_S                     # RK4 substep limit
+    max_step_s: float = DEFAULT_MAX_STEP_S                     # RK4 substep limit (s)
+    max_angle_rad: float = DEFAULT_MAX_ANGLE_RAD               # RK4 rotation per substep limit
     env_lookahead_steps: int = DEFAULT_ENV_LOOKAHEAD_STEPS     # speed only; 1 = no look-ahead
 
     def validate(self) -> None:
@@ -154,11 +160,74 @@ class PlantParameters:
         _vec("cp_offset_B_m", self.cp_offset_B_m, 3)
         _scalar("m_max_Am2", self.m_max_Am2, nonneg=True)
         _scalar("max_step_s", self.max_step_s, positive=True)
+        _scalar("max_angle_rad", self.max_angle_rad, positive=True)
         la = self.env_lookahead_steps
         if isinstance(la, bool) or not isinstance(la, (int, np.integer)) or la < 1:
             raise ValueError(f"env_lookahead_steps={la!r}: must be an integer ≥ 1")
         validate_tle(self.tle_line1, self.tle_line2)
         parse_utc(self.start_epoch, "start_epoch")
+
+
+
+# Layout of one environment node row (a list of floats, N-frame unless noted):
+# b_N (T), r_N (m), k_gg = 3 μ_E / |r|^5, v_rel_N (m/s), sun unit vector, lit, v_N (m/s), r_E (m).
+_B, _R, _KGG, _VREL, _SUN, _LIT, _V, _RE = 0, 3, 6, 7, 10, 13, 14, 17
+
+
+def _make_deriv(inertia, gg, aero, solar, rho, cd, area, cp):
+    """Euler's equations (eq 2.17) ω̇ as a plain-float closure.
+
+    ``deriv(qw, qx, qy, qz, wx, wy, wz, node, mx, my, mz)`` → (ω̇x, ω̇y, ω̇z). q need not
+    be unit (the DCM is that of q/|q|). Magnetic (eq 2.18) and gravity-gradient
+    (eq 2.23, with k = 3μ/|r|^5 precomputed per node) torques are inlined; they
+    equal torques.magnetic / torques.gravity_gradient (tests check this).
+    """
+    ix, iy, iz = inertia
+    cx, cy, cz = (iy - iz) / ix, (iz - ix) / iy, (ix - iy) / iz
+    jx, jy, jz = 1.0 / ix, 1.0 / iy, 1.0 / iz
+    dcm_scalar = quaternion.dcm_scalar
+    aerodynamic, solar_pressure = torques.aerodynamic, torques.solar_pressure
+
+    def deriv(qw, qx, qy, qz, wx, wy, wz, node, mx, my, mz):
+        d00, d01, d02, d10, d11, d12, d20, d21, d22 = dcm_scalar(qw, qx, qy, qz)
+        x, y, z = node[0], node[1], node[2]
+        bx = d00 * x + d01 * y + d02 * z
+        by = d10 * x + d11 * y + d12 * z
+        bz = d20 * x + d21 * y + d22 * z
+        tx = my * bz - mz * by                      # eq 2.18: τ = M × B
+        ty = mz * bx - mx * bz
+        tz = mx * by - my * bx
+        if aero:
+            x, y, z = node[7], node[8], node[9]
+            ta = aerodynamic((d00 * x + d01 * y + d02 * z, d10 * x + d11 * y + d12 * z,
+                              d20 * x + d21 * y + d22 * z), rho, cd, area, cp)
+            tx += ta[0]
+            ty += ta[1]
+            tz += ta[2]
+        if solar:
+            x, y, z = node[10], node[11], node[12]
+            ts = solar_pressure((d00 * x + d01 * y + d02 * z, d10 * x + d11 * y + d12 * z,
+                                 d20 * x + d21 * y + d22 * z), node[13], area, cp)
+            tx += ts[0]
+            ty += ts[1]
+            tz += ts[2]
+        if gg:
+            # eq 2.17 + 2.23: I_x ω̇_x = (I_y − I_z)(ω_y ω_z − 3μ/|R|^5 R_y R_z) + τ_x, etc.
+            x, y, z = node[3], node[4], node[5]
+            k = node[6]
+            rx = d00 * x + d01 * y + d02 * z
+            ry = d10 * x + d11 * y + d12 * z
+            rz = d20 * x + d21 * y + d22 * z
+            ax = cx * (wy * wz - k * ry * rz) + jx * tx
+            ay = cy * (wx * wz - k * rx * rz) + jy * ty
+            az = cz * (wx * wy - k * rx * ry) + jz * tz
+        else:
+            ax = cx * wy * wz + jx * tx
+            ay = cy * wx * wz + jy * ty
+            az = cz * wx * wy + jz * tz
+        return ax, ay, az
+
+    return deriv
 
 
 class CubeSatPlant:
@@ -178,22 +247,25 @@ class CubeSatPlant:
         self._cp = _vec("cp_offset_B_m", params.cp_offset_B_m, 3)
         self._m_max = float(params.m_max_Am2)
         self._max_step = float(params.max_step_s)
+        self._max_angle = float(params.max_angle_rad)
         self._rho = float(params.rho_kgpm3)
         self._cd = float(params.drag_coefficient)
         self._gg = bool(params.gravity_gradient)
         self._aero = bool(params.aero)
         self._solar = bool(params.solar)
+        self._deriv = _make_deriv(self._inertia, self._gg, self._aero, self._solar,
+                                  self._rho, self._cd, self._area, self._cp)
         self._jd0, self._fr0 = self.orbit.jd0, self.orbit.fr0
         self._t0_dt = self.orbit.start_dt
-        # state
-        self._t = 0.0
-        self._q = quaternion.normalize(_vec("q0_BN", params.q0_BN, 4))
-        self._w = np.array(_vec("omega0_BN_B_radps", params.omega0_BN_B_radps, 3))
-        self._m = (0.0, 0.0, 0.0)
-        self._env_now = self._environment(np.array([0.0]))
         self._lookahead = int(params.env_lookahead_steps)
-        # (t0_s, dt_s) → environment at the 2n+1 RK4 nodes of that step. Entries are
-        # never mutated in place, so states share them (shallow copy of the dict).
+        # state: plain floats (q normalised, ω) and the environment row at t
+        self._t = 0.0
+        self._q = tuple(float(c) for c in quaternion.normalize(_vec("q0_BN", params.q0_BN, 4)))
+        self._w = _vec("omega0_BN_B_radps", params.omega0_BN_B_radps, 3)
+        self._m = (0.0, 0.0, 0.0)
+        self._now = self._environment(np.array([0.0]))["rows"][0]
+        # (t0_s, dt_s, n) → environment rows at the 2n+1 RK4 nodes of that step. Rows
+        # are never mutated, so states share them (shallow copy of the dict).
         self._env_cache: dict = {}
 
     # ------------------------------------------------------------------ state
@@ -203,11 +275,11 @@ class CubeSatPlant:
 
     @property
     def q_BN(self) -> np.ndarray:
-        return self._q.copy()
+        return np.array(self._q)
 
     @property
     def omega_BN_B(self) -> np.ndarray:
-        return self._w.copy()
+        return np.array(self._w)
 
     @property
     def m_held_B_Am2(self) -> np.ndarray:
@@ -215,25 +287,29 @@ class CubeSatPlant:
         return np.array(self._m)
 
     def get_state(self) -> dict:
-        """Everything that determines the next steps and outputs (deep copy)."""
-        return {"t_s": self._t, "q_BN": self._q.copy(), "omega_BN_B": self._w.copy(),
-                "m_held_B_Am2": self._m, "env_now": copy.deepcopy(self._env_now),
+        """Everything that determines the next steps and outputs (a copy)."""
+        return {"t_s": self._t, "q_BN": np.array(self._q), "omega_BN_B": np.array(self._w),
+                "m_held_B_Am2": self._m, "env_now": tuple(self._now),
                 "env_cache": dict(self._env_cache)}
 
     def set_state(self, state: dict) -> None:
         """Restore a state from :meth:`get_state` (continuation is bit-identical)."""
         t = _scalar("t_s", state["t_s"])
-        q = np.array(_vec("q_BN", state["q_BN"], 4))
-        w = np.array(_vec("omega_BN_B", state["omega_BN_B"], 3))
+        q = _vec("q_BN", state["q_BN"], 4)
+        w = _vec("omega_BN_B", state["omega_BN_B"], 3)
         m = _vec("m_held_B_Am2", state["m_held_B_Am2"], 3)
-        env = state.get("env_now")
-        env = copy.deepcopy(env) if env is not None else self._environment(np.array([t]))
-        self._t, self._q, self._w, self._m, self._env_now = t, q, w, m, env
+        now = state.get("env_now")
+        now = list(now) if now is not None else self._environment(np.array([t]))["rows"][0]
+        self._t, self._q, self._w, self._m, self._now = t, q, w, m, now
         self._env_cache = dict(state.get("env_cache", {}))
 
     # ------------------------------------------------------------ environment
     def _environment(self, t_s: np.ndarray) -> dict:
-        """Attitude-independent quantities at times t_s (N,): orbit, field, Sun (N-frame)."""
+        """Attitude-independent quantities at times t_s (N,): orbit, field, Sun (N-frame).
+
+        Arrays keyed by name, plus ``rows``: one list of floats per time in the
+        layout of the _B … _RE offsets above, for the plain-float stages.
+        """
         fr = self._fr0 + t_s / DAY_S
         gmst = gmst_rad(np.full(t_s.shape, self._jd0), fr)
         r_N, v_N = self.orbit.state(t_s)
@@ -244,6 +320,8 @@ class CubeSatPlant:
         v_rel_N = v_N.copy()
         v_rel_N[:, 0] += OMEGA_E_RADPS * r_N[:, 1]
         v_rel_N[:, 1] -= OMEGA_E_RADPS * r_N[:, 0]
+        r2 = np.einsum("ij,ij->i", r_N, r_N)
+        k_gg = 3.0 * MU_E_M3PS2 / (r2 * r2 * np.sqrt(r2))
         env = {"t_s": t_s, "r_N_m": r_N, "v_N_mps": v_N, "v_rel_N_mps": v_rel_N,
                "b_N_T": b_N, "r_E_m": r_E}
         if self._solar:
@@ -253,91 +331,116 @@ class CubeSatPlant:
         else:
             env["sun_N_unit"] = np.zeros_like(r_N)
             env["lit"] = np.zeros(t_s.shape)
-        # rows per node: b, r, v_rel, sun  → (N, 4, 3); rotated in one matmul per stage
-        env["stack_N"] = np.stack([b_N, r_N, v_rel_N, env["sun_N_unit"]], axis=1)
+        env["rows"] = np.concatenate([b_N, r_N, k_gg[:, None], v_rel_N, env["sun_N_unit"],
+                                      env["lit"][:, None], v_N, r_E], axis=1).tolist()
         return env
 
-    def _step_nodes(self, t0: float, dt: float, n: int) -> np.ndarray:
+    @staticmethod
+    def _step_nodes(t0: float, dt: float, n: int) -> np.ndarray:
         nodes = t0 + np.arange(2 * n + 1) * (0.5 * (dt / n))
         nodes[-1] = t0 + dt
         return nodes
 
-    def _step_environment(self, t0: float, dt: float, n: int) -> dict:
-        """Environment at the RK4 nodes of the step [t0, t0 + dt], from the look-ahead cache.
+    def _step_environment(self, t0: float, dt: float, n: int) -> list:
+        """Environment rows at the 2n+1 RK4 nodes of the step [t0, t0 + dt], from the look-ahead cache.
 
         On a miss, the nodes of this step and of up to ``env_lookahead_steps − 1``
-        following steps of the same dt (start times t0 + dt + dt …, accumulated
-        exactly as do_step does) are evaluated in one vectorised call. If that
-        batch fails (e.g. SGP4 decay beyond the end of the run), only this step
-        is evaluated, so errors are raised for the times actually requested.
+        following steps of the same dt and n (start times t0 + dt + dt …,
+        accumulated exactly as do_step does) are evaluated in one vectorised
+        call; the shared end/start node of consecutive steps is evaluated once.
+        Cached steps of the same dt but another n are kept (the rate bound can
+        switch n back and forth). If the batch fails (e.g. SGP4 decay beyond the
+        end of the run), only this step is evaluated, so errors are raised for
+        the times actually requested.
         """
-        key = (t0, dt)
-        env = self._env_cache.pop(key, None)
-        if env is not None:
-            return env
-        self._env_cache = {}
-        steps = max(1, min(self._lookahead, _LOOKAHEAD_POINTS // (2 * n + 1)))
+        key = (t0, dt, n)
+        rows = self._env_cache.pop(key, None)
+        if rows is not None:
+            return rows
+        self._env_cache = {k: v for k, v in self._env_cache.items() if k[1] == dt and k[0] > t0}
+        w = 2 * n
+        steps = max(1, min(self._lookahead, _LOOKAHEAD_POINTS // w))
         if steps > 1:
             starts = [t0]
             for _ in range(steps - 1):
                 starts.append(starts[-1] + dt)
+            nodes = [self._step_nodes(s, dt, n)[:-1] for s in starts]
+            nodes.append(np.array([starts[-1] + dt]))
             try:
-                big = self._environment(np.concatenate([self._step_nodes(s, dt, n) for s in starts]))
+                big = self._environment(np.concatenate(nodes))["rows"]
             except ValueError:
                 big = None
             if big is not None:
-                w = 2 * n + 1
+                cache = self._env_cache
                 for i, s in enumerate(starts):
-                    sl = slice(i * w, (i + 1) * w)
-                    self._env_cache[(s, dt)] = {k: (v[sl] if isinstance(v, np.ndarray) else v)
-                                                for k, v in big.items()}
-                return self._env_cache.pop(key)
-        return self._environment(self._step_nodes(t0, dt, n))
+                    cache[(s, dt, n)] = big[i * w:(i + 1) * w + 1]
+                return cache.pop(key)
+        return self._environment(self._step_nodes(t0, dt, n))["rows"]
 
     # --------------------------------------------------------------- dynamics
-    def _torques(self, q, stack_N, lit, m):
-        """Torques (mag, gg, aero, srp) in B for attitude q and N-frame vectors stack_N (4, 3)."""
-        dcm_BN = quaternion.to_dcm(q / math.sqrt(float(q @ q)))
-        (b_B, r_B, v_B, s_B) = (stack_N @ dcm_BN.T).tolist()
-        zero = (0.0, 0.0, 0.0)
-        t_mag = torques.magnetic(m, b_B)
-        t_gg = torques.gravity_gradient(r_B, self._inertia) if self._gg else zero
-        t_aero = (torques.aerodynamic(v_B, self._rho, self._cd, self._area, self._cp)
-                  if self._aero else zero)
-        t_srp = torques.solar_pressure(s_B, lit, self._area, self._cp) if self._solar else zero
-        return t_mag, t_gg, t_aero, t_srp, b_B
+    def _substeps(self, dt: float) -> int:
+        """n = max(ceil(dt / max_step_s), ceil(dt·|ω| / max_angle_rad)) for the current ω."""
+        wx, wy, wz = self._w
+        n_rate = dt * math.sqrt(wx * wx + wy * wy + wz * wz) / self._max_angle
+        n_time = dt / self._max_step
+        if not n_rate <= MAX_SUBSTEPS_PER_STEP or not n_time <= MAX_SUBSTEPS_PER_STEP:
+            raise ValueError(f"dt_s={dt!r}: needs more than {MAX_SUBSTEPS_PER_STEP} RK4 substeps "
+                             f"(|omega_BN_B|·dt_s/max_angle_rad = {n_rate:.3g}, dt_s/max_step_s = "
+                             f"{n_time:.3g}); state left at t_s={self._t!r}")
+        return max(1, math.ceil(n_time - 1e-9), math.ceil(n_rate - 1e-9))
 
-    def _deriv(self, q, w, stack_N, lit, m):
-        """(q̇, ω̇): eq 2.14 and eq 2.17."""
-        t_mag, t_gg, t_aero, t_srp, _ = self._torques(q, stack_N, lit, m)
-        tx = t_mag[0] + t_gg[0] + t_aero[0] + t_srp[0]
-        ty = t_mag[1] + t_gg[1] + t_aero[1] + t_srp[1]
-        tz = t_mag[2] + t_gg[2] + t_aero[2] + t_srp[2]
-        ix, iy, iz = self._inertia
-        wx, wy, wz = w.tolist()
-        wdot = np.array([(wy * wz * (iy - iz) + tx) / ix,
-                         (wx * wz * (iz - ix) + ty) / iy,
-                         (wx * wy * (ix - iy) + tz) / iz])
-        return quaternion.kinematics(q, w), wdot
+    def _rk4(self, rows, m, n, h, t0, dt):
+        """n RK4 substeps of length h from the current state; q normalised after each.
 
-    def _rk4(self, q, w, stack, lit, m, n, h, t0, dt):
-        """n classical RK4 substeps of length h; q normalised after each (eq 2.14, 2.17)."""
+        Classical RK4 on (q̃, ω) in a frame co-rotating at the substep's initial
+        rate ω₀: q(τ) = q̃(τ) ⊗ E(τ), E(τ) = exp(ω₀ τ) (quaternion of the rotation
+        vector ω₀ τ), so eq 2.14 becomes q̃' = ½ q ⊗ [0, ω − ω₀] ⊗ E(τ)*. The rotation
+        at ω₀ is then exact and RK4 only integrates the slow change of ω (its error
+        scales with |ω̇| h instead of |ω| h); q̃' = 0 at the first stage.
+        """
+        deriv = self._deriv
+        mx, my, mz = m
+        qw, qx, qy, qz = self._q
+        wx, wy, wz = self._w
+        hh, h6, h3 = 0.5 * h, h / 6.0, h / 3.0
+        sqrt, isfinite = math.sqrt, math.isfinite
+        mul, qexp = quaternion.multiply_scalar, quaternion.exp_scalar
         for k in range(n):
             j = 2 * k
-            s0, s1, s2 = stack[j], stack[j + 1], stack[j + 2]
-            l0, l1, l2 = lit[j], lit[j + 1], lit[j + 2]
-            k1q, k1w = self._deriv(q, w, s0, l0, m)
-            k2q, k2w = self._deriv(q + 0.5 * h * k1q, w + 0.5 * h * k1w, s1, l1, m)
-            k3q, k3w = self._deriv(q + 0.5 * h * k2q, w + 0.5 * h * k2w, s1, l1, m)
-            k4q, k4w = self._deriv(q + h * k3q, w + h * k3w, s2, l2, m)
-            q = q + (h / 6.0) * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
-            w = w + (h / 6.0) * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
-            nq = math.sqrt(float(q @ q))
-            if not (math.isfinite(nq) and nq > 0.0 and np.all(np.isfinite(w))):
+            n0, n1, n2 = rows[j], rows[j + 1], rows[j + 2]
+            q0 = (qw, qx, qy, qz)
+            eh = qexp(hh * wx, hh * wy, hh * wz)          # E(h/2)
+            ef = qexp(h * wx, h * wy, h * wz)             # E(h)
+            ehc = (eh[0], -eh[1], -eh[2], -eh[3])
+            efc = (ef[0], -ef[1], -ef[2], -ef[3])
+            # stage 1: τ = 0, q = q0, ω = ω0 → q̃' = 0
+            a4, a5, a6 = deriv(qw, qx, qy, qz, wx, wy, wz, n0, mx, my, mz)
+            # stage 2: τ = h/2, q̃ = q0
+            dx, dy, dz = hh * a4, hh * a5, hh * a6
+            q = mul(q0, eh)
+            b4, b5, b6 = deriv(q[0], q[1], q[2], q[3], wx + dx, wy + dy, wz + dz, n1, mx, my, mz)
+            b0, b1, b2, b3 = mul(quaternion.kinematics_scalar(q[0], q[1], q[2], q[3], dx, dy, dz), ehc)
+            # stage 3: τ = h/2, q̃ = q0 + h/2 k2
+            dx, dy, dz = hh * b4, hh * b5, hh * b6
+            q = mul((qw + hh * b0, qx + hh * b1, qy + hh * b2, qz + hh * b3), eh)
+            c4, c5, c6 = deriv(q[0], q[1], q[2], q[3], wx + dx, wy + dy, wz + dz, n1, mx, my, mz)
+            c0, c1, c2, c3 = mul(quaternion.kinematics_scalar(q[0], q[1], q[2], q[3], dx, dy, dz), ehc)
+            # stage 4: τ = h, q̃ = q0 + h k3
+            dx, dy, dz = h * c4, h * c5, h * c6
+            q = mul((qw + h * c0, qx + h * c1, qy + h * c2, qz + h * c3), ef)
+            d4, d5, d6 = deriv(q[0], q[1], q[2], q[3], wx + dx, wy + dy, wz + dz, n2, mx, my, mz)
+            d0, d1, d2, d3 = mul(quaternion.kinematics_scalar(q[0], q[1], q[2], q[3], dx, dy, dz), efc)
+            qw, qx, qy, qz = mul((qw + h3 * (b0 + c0) + h6 * d0, qx + h3 * (b1 + c1) + h6 * d1,
+                                  qy + h3 * (b2 + c2) + h6 * d2, qz + h3 * (b3 + c3) + h6 * d3), ef)
+            wx += h6 * (a4 + 2.0 * (b4 + c4) + d4)
+            wy += h6 * (a5 + 2.0 * (b5 + c5) + d5)
+            wz += h6 * (a6 + 2.0 * (b6 + c6) + d6)
+            nq = sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            if not (isfinite(nq + wx + wy + wz) and nq > 0.0):
                 raise ValueError(f"t_s={t0 + (k + 1) * h!r}: integration produced a non-finite "
                                  f"state (dt_s={dt!r}, m_cmd_B_Am2={m!r}); state left at t_s={t0!r}")
-            q = q / nq
-        return q, w
+            qw, qx, qy, qz = qw / nq, qx / nq, qy / nq, qz / nq
+        return (qw, qx, qy, qz), (wx, wy, wz)
 
     def do_step(self, dt_s: float, m_cmd_B_Am2) -> None:
         """Advance by dt_s holding the clipped dipole m_cmd_B_Am2 (A·m²) constant.
@@ -347,36 +450,46 @@ class CubeSatPlant:
         """
         dt = _scalar("dt_s", dt_s, positive=True)
         m = torques.clip_dipole(_vec("m_cmd_B_Am2", m_cmd_B_Am2, 3), self._m_max)
-        n = max(1, math.ceil(dt / self._max_step - 1e-9))
+        n = self._substeps(dt)
         h = dt / n
         t0 = self._t
-        env = self._step_environment(t0, dt, n)
-        stack, lit = env["stack_N"], env["lit"].tolist()
-        q, w = self._q, self._w
+        rows = self._step_environment(t0, dt, n)
         try:
-            with np.errstate(over="ignore", invalid="ignore"):   # finiteness checked in _rk4
-                q, w = self._rk4(q, w, stack, lit, m, n, h, t0, dt)
-        except OverflowError:
+            q, w = self._rk4(rows, m, n, h, t0, dt)
+        except (OverflowError, ZeroDivisionError):
             raise ValueError(f"t_s={t0!r}: integration overflowed (dt_s={dt!r}, m_cmd_B_Am2={m!r}); "
                              f"state left at t_s={t0!r}") from None
-        last = slice(2 * n, 2 * n + 1)
-        env_now = {k: (v[last] if isinstance(v, np.ndarray) else v) for k, v in env.items()}
-        env_now = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in env_now.items()}
-        self._t, self._q, self._w, self._m, self._env_now = t0 + dt, q, w, m, env_now
+        self._t, self._q, self._w, self._m, self._now = t0 + dt, q, w, m, rows[-1]
 
     # ---------------------------------------------------------------- outputs
+    def _torques(self, q, row, m):
+        """Torques (mag, gg, aero, srp) and b_B in B for attitude q and an environment row."""
+        d00, d01, d02, d10, d11, d12, d20, d21, d22 = quaternion.dcm_scalar(*q)
+
+        def rot(i):
+            x, y, z = row[i], row[i + 1], row[i + 2]
+            return (d00 * x + d01 * y + d02 * z, d10 * x + d11 * y + d12 * z, d20 * x + d21 * y + d22 * z)
+        zero = (0.0, 0.0, 0.0)
+        b_B = rot(_B)
+        t_mag = torques.magnetic(m, b_B)
+        t_gg = torques.gravity_gradient(rot(_R), self._inertia) if self._gg else zero
+        t_aero = (torques.aerodynamic(rot(_VREL), self._rho, self._cd, self._area, self._cp)
+                  if self._aero else zero)
+        t_srp = torques.solar_pressure(rot(_SUN), row[_LIT], self._area, self._cp) if self._solar else zero
+        return t_mag, t_gg, t_aero, t_srp, b_B
+
     def outputs(self) -> dict:
         """Outputs at the current time (names of docs/architecture.md, no component suffix)."""
-        e = self._env_now
-        t_mag, t_gg, t_aero, t_srp, b_B = self._torques(self._q, e["stack_N"][0], float(e["lit"][0]), self._m)
-        x, y, z = e["r_E_m"][0].tolist()
+        e = self._now
+        t_mag, t_gg, t_aero, t_srp, b_B = self._torques(self._q, e, self._m)
+        x, y, z = e[_RE], e[_RE + 1], e[_RE + 2]
         r = math.sqrt(x * x + y * y + z * z)
         return {
-            "q_BN": self._q.copy(),
-            "omega_BN_B": self._w.copy(),
+            "q_BN": np.array(self._q),
+            "omega_BN_B": np.array(self._w),
             "b_B_T": np.array(b_B),
-            "r_N_m": e["r_N_m"][0].copy(),
-            "v_N_mps": e["v_N_mps"][0].copy(),
+            "r_N_m": np.array(e[_R:_R + 3]),
+            "v_N_mps": np.array(e[_V:_V + 3]),
             "lat_deg": math.degrees(math.asin(z / r)),
             "lon_deg": math.degrees(math.atan2(y, x)),
             "alt_m": r - R_EARTH_M,
