@@ -149,6 +149,10 @@ def make_parser():
     p.add_argument("--fmu-dir", default=str(DEFAULT_OUT))
     p.set_defaults(fn=_cmd_fmu_docs)
 
+    from .ssp import add_export_ssp_parser
+
+    add_export_ssp_parser(sub)
+
     p = sub.add_parser("design-lqr", help="LQR design tool (eq 2.34 averaged, Bryson's rule, CARE)",
                        add_help=False)
     p.set_defaults(fn=_cmd_design_lqr, passthrough=True)

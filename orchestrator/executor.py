@@ -5,7 +5,7 @@ Carlo campaign::
 
     from orchestrator.executor import make_executor, TaskFailure
 
-    with make_executor(workers=2) as ex:            # local processes (default)
+    with make_executor(workers=2) as ex:            # local processes (default; 0 = in this process)
     # make_executor(dask="tcp://host:8786")        # an existing Dask scheduler
     # make_executor(dask_local=4)                  # a Dask LocalCluster of 4 worker processes
         for key, result in ex.map(fn, items, keys):
@@ -43,13 +43,14 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import sys
+import threading
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
-__all__ = ["TaskFailure", "LocalExecutor", "DaskExecutor", "make_executor", "default_workers"]
+__all__ = ["TaskFailure", "SerialExecutor", "LocalExecutor", "DaskExecutor", "make_executor", "default_workers"]
 
 #: Thread-count variables set to 1 in every worker (the evaluations are small
 #: NumPy operations; one process per core is the parallelism).
@@ -113,6 +114,36 @@ class _Base:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+# --------------------------------------------------------------------------
+# In this process (workers=0): debugging, tests, profiling
+# --------------------------------------------------------------------------
+class SerialExecutor(_Base):
+    """Runs the tasks one after the other in the calling process (no isolation from crashes)."""
+
+    def __init__(self, initializer=None, initargs=(), retries: int = 1):
+        self.retries = int(retries)
+        self.description = "in-process (serial)"
+        if initializer is not None:
+            initializer(*initargs)
+
+    def map(self, fn, items, keys=None):
+        items = list(items)
+        for k, item in zip(_keys_for(items, keys), items):
+            for attempt in range(1, self.retries + 2):
+                try:
+                    res = fn(item)
+                except Exception as exc:  # noqa: BLE001 - reported as a TaskFailure
+                    if attempt > self.retries:
+                        res = TaskFailure(k, _describe(exc), attempt, False)
+                        break
+                else:
+                    break
+            yield k, res
+
+    def close(self):
+        pass
 
 
 # --------------------------------------------------------------------------
@@ -211,16 +242,17 @@ class LocalExecutor(_Base):
 # Dask
 # --------------------------------------------------------------------------
 _initialised: set = set()
+_init_lock = threading.Lock()
 
 
 def _dask_task(fn, item, initializer, initargs):
     """Runs on a Dask worker: the initializer once per process, then fn(item)."""
-    if initializer is not None or _SINGLE_THREAD_ENV[0] not in os.environ:
-        token = (getattr(initializer, "__module__", None), getattr(initializer, "__qualname__", None),
-                 repr(initargs))
-        if token not in _initialised:
-            _worker_init(initializer, initargs)
-            _initialised.add(token)
+    token = (getattr(initializer, "__module__", None), getattr(initializer, "__qualname__", None), repr(initargs))
+    if token not in _initialised:
+        with _init_lock:
+            if token not in _initialised:
+                _worker_init(initializer, initargs)
+                _initialised.add(token)
     return fn(item)
 
 
@@ -306,11 +338,14 @@ def make_executor(workers: int | None = None, dask: str | None = None, dask_loca
 
     ``dask``: address of an existing Dask scheduler (``tcp://host:8786``);
     ``dask_local``: number of worker processes of a Dask LocalCluster to start;
-    otherwise local processes, ``workers`` of them (default: the available cores).
+    otherwise local processes, ``workers`` of them (default: the available cores;
+    0 = serially in the calling process, see :class:`SerialExecutor`).
     """
     if dask and dask_local:
         raise ValueError("--dask and --dask-local are exclusive")
     if dask or dask_local:
         return DaskExecutor(address=dask, local_workers=dask_local, initializer=initializer, initargs=initargs,
                             retries=retries)
+    if workers == 0:
+        return SerialExecutor(initializer=initializer, initargs=initargs, retries=retries)
     return LocalExecutor(workers, initializer=initializer, initargs=initargs, retries=retries)

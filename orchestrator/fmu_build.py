@@ -44,6 +44,12 @@ SPECS = {
 }
 
 
+#: CoSimulation capability flags set in every modelDescription.xml. The slaves save and restore
+#: their whole state (fmus/common/slave_base.py: _get_fmu_state / _set_fmu_state) and serialise it
+#: as JSON (_fmu_state_to_bytes / _fmu_state_from_bytes).
+CAPABILITIES = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
+
+
 # pythonfmu 0.7.0's binary drops one reference to the slave module's __dict__
 # each time it instantiates the class (its class lookup DECREFs a borrowed
 # reference), so the second instance in a process crashes in _PyDict_Next. The
@@ -125,7 +131,8 @@ def build_fmu(name: str, out_dir: Path = DEFAULT_OUT, force: bool = False) -> Pa
         req.write_text("\n".join(spec.requirements) + "\n")
         sys.path.insert(0, str(tmp))
         try:
-            built = FmuBuilder.build_FMU(script, dest=tmp / "out", project_files=[pkg_dir, req])
+            built = FmuBuilder.build_FMU(script, dest=tmp / "out", project_files=[pkg_dir, req],
+                                         **CAPABILITIES)
         finally:
             sys.path.remove(str(tmp))
             for mod in [m for m in sys.modules if m == pkg or m.startswith(pkg + ".") or m == script.stem]:

@@ -7,8 +7,9 @@ import pytest
 
 from fmus.common import quaternion
 from fmus.dynamics import torques
+from fmus.dynamics.constants import MU_E_M3PS2
 from fmus.dynamics.plant import (CubeSatPlant, PlantParameters, Q_D_DESIGN, Q_ERR0_DESIGN,
-                                 DEFAULT_MAX_STEP_S)
+                                 DEFAULT_MAX_ANGLE_RAD, DEFAULT_MAX_STEP_S)
 
 I = np.array((8.817e-4, 9.804e-4, 1.035e-3))
 
@@ -47,27 +48,83 @@ def test_torque_free_conservation_10h():
     assert worst_E < 1e-9 and worst_H < 1e-9 and worst_q < 1e-12
 
 
-@pytest.mark.parametrize("dt_s,duration_s", [(10.0, 7200.0), (7.0, 3600.0)])
-def test_step_halving_convergence(dt_s, duration_s):
-    """Halving max_step_s changes the attitude by < 0.01° at every communication step.
+SPUN_UP_RADPS = (0.05, -0.1, 0.08)                       # |ω| = 0.138 rad/s ≈ 7.9°/s tumble
+
+
+@pytest.mark.parametrize("dt_s,duration_s,spun_up", [(10.0, 7200.0, False), (7.0, 3600.0, False),
+                                                     (60.0, 36000.0, False), (10.0, 1800.0, True),
+                                                     (60.0, 1800.0, True), (1.0, 600.0, True)])
+def test_step_halving_convergence(dt_s, duration_s, spun_up):
+    """Halving max_step_s and max_angle_rad changes the attitude by < 0.01° at every communication step.
 
     Design case with GG and aero, and a crude held-dipole PD law so that the
-    dipole switches at every communication point. (Run for 10 h in the report:
-    default 1 s vs 0.5 s differ by < 1e-5° uncontrolled.)
+    dipole switches at every communication point; and a body tumbling at
+    0.138 rad/s (uncontrolled), where the rate bound sets the substeps. (Run
+    for 10 h in the module report: < 1e-4° design case, < 1e-3° spun up.)
     """
-    def run(max_step):
-        plant = CubeSatPlant(PlantParameters(aero=True, max_step_s=max_step))
+    def run(max_step, max_angle):
+        kw = {"omega0_BN_B_radps": SPUN_UP_RADPS} if spun_up else {}
+        plant = CubeSatPlant(PlantParameters(aero=True, max_step_s=max_step, max_angle_rad=max_angle, **kw))
         qs = []
         for _ in range(int(duration_s / dt_s)):
             o = plant.outputs()
-            qe = quaternion.error_quaternion(Q_D_DESIGN, o["q_BN"])
-            tau = -(1e-5 * I * qe[1:] * np.sign(qe[0]) + 8e-3 * I * o["omega_BN_B"])
-            b = o["b_B_T"]
-            plant.do_step(dt_s, np.cross(b, tau) / (b @ b))
+            if spun_up:
+                m = (0.0, 0.0, 0.0)
+            else:
+                qe = quaternion.error_quaternion(Q_D_DESIGN, o["q_BN"])
+                tau = -(1e-5 * I * qe[1:] * np.sign(qe[0]) + 8e-3 * I * o["omega_BN_B"])
+                b = o["b_B_T"]
+                m = np.cross(b, tau) / (b @ b)
+            plant.do_step(dt_s, m)
             qs.append(plant.q_BN)
         return np.array(qs)
-    a, b = run(DEFAULT_MAX_STEP_S), run(DEFAULT_MAX_STEP_S / 2)
+    a = run(DEFAULT_MAX_STEP_S, DEFAULT_MAX_ANGLE_RAD)
+    b = run(DEFAULT_MAX_STEP_S / 2, DEFAULT_MAX_ANGLE_RAD / 2)
     assert np.max(_angle_deg(a, b)) < 0.01
+
+
+def test_rate_adaptive_substep_count():
+    """n = max(ceil(dt/max_step_s), ceil(dt·|ω|/max_angle_rad)), |ω| at the step start."""
+    plant = CubeSatPlant(PlantParameters(omega0_BN_B_radps=SPUN_UP_RADPS))
+    w = float(np.linalg.norm(SPUN_UP_RADPS))
+    for dt in (0.5, 1.0, 10.0, 60.0):
+        assert plant._substeps(dt) == max(1, math.ceil(dt / DEFAULT_MAX_STEP_S - 1e-9),
+                                          math.ceil(dt * w / DEFAULT_MAX_ANGLE_RAD - 1e-9))
+    assert plant._substeps(10.0) == 28                  # 1.38 rad per 10 s
+    design = CubeSatPlant()                             # |ω| = 5.48e-3 rad/s: 0.055 rad per 10 s
+    assert design._substeps(1.0) == 1 and design._substeps(10.0) == 2 and design._substeps(60.0) == 7
+    slow = CubeSatPlant(PlantParameters(omega0_BN_B_radps=(1e-4, 0.0, 0.0)))   # time bound only
+    assert slow._substeps(10.0) == 1 and slow._substeps(60.0) == 6 and slow._substeps(25.0) == 3
+
+
+def test_inlined_derivative_matches_torque_models():
+    """The plain-float Euler right-hand side equals eq 2.17 with torques.magnetic/gravity_gradient/aero/srp."""
+    plant = CubeSatPlant(PlantParameters(aero=True, solar=True))
+    for _ in range(3):
+        plant.do_step(10.0, (0.0, 0.0, 0.0))
+    row = plant._now
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        q = rng.normal(size=4) * rng.uniform(0.5, 2.0)          # need not be unit
+        w = rng.normal(size=3) * 1e-2
+        m = tuple(rng.uniform(-0.04, 0.04, size=3))
+        got = plant._deriv(*q, *w, row, *m)
+        dcm = quaternion.to_dcm(q / np.linalg.norm(q))
+        rot = lambda i: tuple(dcm @ np.array(row[i:i + 3]))
+        tau = (np.array(torques.magnetic(m, rot(0))) + np.array(torques.gravity_gradient(rot(3), tuple(I)))
+               + np.array(torques.aerodynamic(rot(7), 5.2e-13, 2.0, (0.01,) * 3, (1e-3,) * 3))
+               + np.array(torques.solar_pressure(rot(10), row[13], (0.01,) * 3, (1e-3,) * 3)))
+        want = (tau - np.cross(w, I * w)) / I
+        assert np.allclose(got, want, rtol=1e-9, atol=1e-22)
+        assert row[6] == pytest.approx(3 * MU_E_M3PS2 / np.linalg.norm(row[3:6]) ** 5, rel=1e-14)
+
+
+def test_runaway_rate_raises_and_keeps_state():
+    plant = CubeSatPlant(PlantParameters(omega0_BN_B_radps=(1e6, 0.0, 0.0)))
+    before = plant.get_state()
+    with pytest.raises(ValueError, match="^dt_s=.*substeps"):
+        plant.do_step(10.0, (0.0, 0.0, 0.0))
+    assert plant.t_s == before["t_s"] and np.array_equal(plant.q_BN, before["q_BN"])
 
 
 def test_outputs_consistent_with_state():
@@ -143,6 +200,10 @@ def test_get_set_state_bit_identical_continuation():
     ("m_max_Am2", float("nan")),
     ("max_step_s", 0.0),
     ("max_step_s", float("inf")),
+    ("max_angle_rad", 0.0),
+    ("max_angle_rad", -0.1),
+    ("max_angle_rad", float("nan")),
+    ("max_angle_rad", "big"),
     ("gravity_gradient", "yes"),
     ("env_lookahead_steps", 0),
     ("tle_line1", "1 38852U garbage"),

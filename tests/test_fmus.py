@@ -240,3 +240,14 @@ def test_zero_field_gives_zero_dipole_and_a_warning(fmu_dir):
         assert any(s == 1 and "b_B = 0" in text for s, text in comp.log)
     finally:
         comp.close()
+
+
+@pytest.mark.parametrize("name", ["dynamics", "pd"])
+def test_stop_time_before_start_time_is_an_error(fmu_dir, name):
+    comp = FmuComponent(fmu_path(name, fmu_dir), f"{name}_stop", log_level="none")
+    try:
+        with pytest.raises(FmuError, match="stopTime") as info:
+            comp.initialize({}, start_time=100.0, stop_time=50.0)
+        assert info.value.status == 3
+    finally:
+        comp.close()

@@ -11,9 +11,27 @@ What it adds to ``pythonfmu.Fmi2Slave``:
   whose initial is ``calculated``.
 * ``guarded`` turns a ``ValueError`` from model code into an fmi2Error with a
   log message through the FMI logger, instead of crashing the host.
+* FMU state (fmi2GetFMUstate / fmi2SetFMUstate / serialisation): pythonfmu's
+  binary keeps the Python object ``_get_fmu_state()`` returns and hands it back
+  to ``_set_fmu_state``. Ours holds every variable value, the time and failure
+  flag, the parameter values the model was built with, and the model's own
+  state (``model_state()`` / ``restore_model_state()``, e.g. the plant's
+  integrator state and environment cache, the controller's duty-cycle phase).
+  ``_fmu_state_to_bytes`` / ``_fmu_state_from_bytes`` serialise it as JSON
+  (floats round-trip exactly; numpy arrays, tuples and registered dataclasses
+  are tagged), never with pickle.
+* Log categories (``LOG_CATEGORIES``): warnings and errors use pythonfmu's
+  ``logStatus*`` categories; ``info``/``debug`` messages (parameter summary at
+  initialisation, state save/restore, per-measurement lines of the
+  controllers) have status OK and the categories ``logInit`` / ``logEvents``.
+  pythonfmu does not tell the Python side whether the host enabled debug
+  logging; the loader shim filters by the host's setting (fmus/loader/README.md).
 """
 from __future__ import annotations
 
+import copy
+import dataclasses
+import json
 import math
 import traceback
 from xml.etree.ElementTree import Element, SubElement
@@ -48,8 +66,86 @@ class ModelInputError(ValueError):
     """Bad parameter or input; the message names the variable and its value."""
 
 
+#: FMI log categories of every FMU (declared in modelDescription.xml, LogCategories).
+LOG_CATEGORIES = {
+    "logStatusWarning": "Log messages with fmi2Warning status.",
+    "logStatusDiscard": "Log messages with fmi2Discard status.",
+    "logStatusError": "Log messages with fmi2Error status (bad parameters or inputs, failed steps).",
+    "logStatusFatal": "Log messages with fmi2Fatal status.",
+    "logInit": "Debug (status OK): parameter summary at initialisation, FMU state saved/restored.",
+    "logEvents": "Debug (status OK): controller measurements (inputs, error, dipole) and other model events.",
+    "logAll": "Debug (status OK): messages of no other category.",
+}
+
+#: tag of the FMU state object (and of its serialised form)
+STATE_FORMAT = "cubesat-fmu-state/1"
+
+
+# -- JSON codec of FMU states (no pickle: a serialised state is data, not code) ---------------
+def encode_state(obj, types=()):
+    """A JSON-able tree of obj: dicts, lists, tuples, str/int/float/bool/None, numpy arrays and
+    scalars, and dataclass instances of ``types`` (tagged so that decode_state restores the types)."""
+    import numpy as np
+
+    if obj is None or isinstance(obj, (bool, str)):
+        return obj
+    if isinstance(obj, np.generic):
+        return {"__np__": obj.dtype.str, "v": obj.item()}
+    if isinstance(obj, (int, float)):
+        return obj
+    if isinstance(obj, np.ndarray):
+        if obj.dtype.kind not in "biuf":
+            raise TypeError(f"FMU state: cannot serialise an array of dtype {obj.dtype}")
+        return {"__nd__": obj.dtype.str, "shape": list(obj.shape), "data": obj.ravel().tolist()}
+    if isinstance(obj, tuple):
+        return {"__tuple__": [encode_state(x, types) for x in obj]}
+    if isinstance(obj, list):
+        return [encode_state(x, types) for x in obj]
+    if isinstance(obj, dict):
+        if all(isinstance(k, str) and not k.startswith("__") for k in obj):
+            return {k: encode_state(v, types) for k, v in obj.items()}
+        return {"__dict__": [[encode_state(k, types), encode_state(v, types)] for k, v in obj.items()]}
+    if dataclasses.is_dataclass(obj) and type(obj) in types:
+        return {"__dataclass__": type(obj).__name__,
+                "fields": {f.name: encode_state(getattr(obj, f.name), types) for f in dataclasses.fields(obj)}}
+    raise TypeError(f"FMU state: cannot serialise a {type(obj).__name__}")
+
+
+def decode_state(tree, types=()):
+    """Inverse of encode_state."""
+    import numpy as np
+
+    if isinstance(tree, list):
+        return [decode_state(x, types) for x in tree]
+    if not isinstance(tree, dict):
+        return tree
+    if "__np__" in tree:
+        return np.dtype(tree["__np__"]).type(tree["v"])
+    if "__nd__" in tree:
+        return np.array(tree["data"], dtype=np.dtype(tree["__nd__"])).reshape(tree["shape"])
+    if "__tuple__" in tree:
+        return tuple(decode_state(x, types) for x in tree["__tuple__"])
+    if "__dict__" in tree:
+        return {_hashable(decode_state(k, types)): decode_state(v, types) for k, v in tree["__dict__"]}
+    if "__dataclass__" in tree:
+        by_name = {t.__name__: t for t in types}
+        cls = by_name.get(tree["__dataclass__"])
+        if cls is None:
+            raise ValueError(f"FMU state: unknown state type {tree['__dataclass__']!r}")
+        return cls(**{k: decode_state(v, types) for k, v in tree["fields"].items()})
+    return {k: decode_state(v, types) for k, v in tree.items()}
+
+
+def _hashable(key):
+    return tuple(_hashable(k) for k in key) if isinstance(key, list) else key
+
+
 class CubeSatSlave(Fmi2Slave):
     """Base class of the project's FMUs."""
+
+    log_categories = LOG_CATEGORIES
+    #: dataclasses that may appear in model_state() (for serialisation)
+    state_types: tuple = ()
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -57,6 +153,9 @@ class CubeSatSlave(Fmi2Slave):
         self.units: dict = {}
         self.failed = False
         self.failure = ""
+        self.time = 0.0
+        #: parameter values the model was built with (None before exitInitializationMode)
+        self.init_values = None
 
     # -- registration ---------------------------------------------------------
     def add_real(self, name, unit, description, causality, start=0.0, variability=None, initial=None):
@@ -191,6 +290,99 @@ class CubeSatSlave(Fmi2Slave):
             self.failure = repr(exc)
             self.log(f"{self.instance_name}: internal error {exc!r}\n{traceback.format_exc()}", Fmi2Status.error)
             return False
+
+    # -- logging ----------------------------------------------------------------
+    def log_debug(self, msg: str, category: str = "logEvents"):
+        """A debug message (status OK): shown only when the host enabled debug logging."""
+        self.log(f"{self.instance_name}: {msg}", Fmi2Status.ok, category)
+
+    def parameter_snapshot(self) -> dict:
+        return {v.name: self.values[v.name] for v in self.vars.values()
+                if v.causality == Fmi2Causality.parameter and v.name in self.values}
+
+    def log_parameter_summary(self):
+        def fmt(v):
+            if isinstance(v, str):
+                return repr(v if len(v) <= 40 else v[:37] + "...")
+            return repr(v)
+
+        text = ", ".join(f"{k}={fmt(v)}" for k, v in self.parameter_snapshot().items())
+        self.log_debug(f"initialised at t = {self.time!r} s with {text}", "logInit")
+
+    # -- FMU state (fmi2GetFMUstate / fmi2SetFMUstate) ---------------------------------
+    def has_model(self) -> bool:
+        """True once exitInitializationMode built the model."""
+        raise NotImplementedError
+
+    def build_model(self):
+        """(Re)build the model from self.values (as exitInitializationMode does, without outputs)."""
+        raise NotImplementedError
+
+    def drop_model(self):
+        """Back to the state before exitInitializationMode."""
+        raise NotImplementedError
+
+    def model_state(self):
+        """Everything of the model that determines the next steps (a copy; only read by the caller)."""
+        raise NotImplementedError
+
+    def restore_model_state(self, state):
+        """Restore model_state() output (the model must exist)."""
+        raise NotImplementedError
+
+    def _get_fmu_state(self):
+        state = {
+            "format": STATE_FORMAT,
+            "model_name": type(self).__name__,
+            "time": self.time,
+            "failed": self.failed,
+            "failure": self.failure,
+            "values": dict(self.values),
+            "init_values": None if self.init_values is None else dict(self.init_values),
+            "model": copy.deepcopy(self.model_state()) if self.has_model() else None,
+        }
+        self.log_debug(f"FMU state saved at t = {self.time!r} s", "logInit")
+        return state
+
+    def _set_fmu_state(self, state):
+        try:
+            self._restore(state)
+        except Exception as exc:  # reported as fmi2Error by the loader shim; the instance keeps its state
+            self.log(f"{self.instance_name}: fmi2SetFMUstate failed: {exc!r}", Fmi2Status.error)
+
+    def _restore(self, state):
+        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+            fmt = state.get("format") if isinstance(state, dict) else type(state).__name__
+            raise ValueError(f"not an FMU state of this FMU ({fmt!r})")
+        if state.get("model_name") != type(self).__name__:
+            raise ValueError(f"FMU state of {state.get('model_name')!r}, not of {type(self).__name__!r}")
+        old = (dict(self.values), self.init_values, self.time, self.failed, self.failure)
+        try:
+            self.values = dict(state["values"])
+            self.time = state["time"]
+            self.failed = bool(state["failed"])
+            self.failure = state["failure"]
+            init_values = state["init_values"]
+            if state["model"] is None:
+                self.drop_model()
+            else:
+                if not self.has_model() or self.init_values != init_values:
+                    self.build_model()  # a state of another instance / a deserialised state
+                self.restore_model_state(copy.deepcopy(state["model"]))
+            self.init_values = None if init_values is None else dict(init_values)
+        except Exception:
+            self.values, self.init_values, self.time, self.failed, self.failure = old
+            raise
+        self.log_debug(f"FMU state restored: t = {self.time!r} s", "logInit")
+
+    @classmethod
+    def _fmu_state_to_bytes(cls, state) -> bytes:
+        return json.dumps(encode_state(state, cls.state_types), allow_nan=True,
+                          separators=(",", ":")).encode("utf-8")
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, data: bytes):
+        return decode_state(json.loads(bytes(data).decode("utf-8")), cls.state_types)
 
     # -- model description ------------------------------------------------------
     def to_xml(self, model_options=dict()) -> Element:

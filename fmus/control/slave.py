@@ -6,6 +6,12 @@ inputs set at t when t is a measurement instant, so a master reads the plant,
 sets these inputs, then reads the dipole (Gauss–Seidel, controller first). A
 get after a set re-samples; ``do_step(t, h)`` finalises the sample at t and
 advances the duty cycle to t + h.
+
+FMU state: the controller's duty-cycle phase, held dipole and last measurement
+(``SampledController.get_state()``), the pending-resample flag and every
+variable value (see CubeSatSlave). Logging: a parameter summary at
+initialisation (``logInit``) and one line per measurement (``logEvents``),
+both debug messages (status OK).
 """
 from __future__ import annotations
 
@@ -13,7 +19,7 @@ from pythonfmu import Fmi2Causality
 from pythonfmu.enums import Fmi2Status
 
 from ..common.slave_base import CubeSatSlave, ModelInputError
-from .sampled_controller import Q_DESIRED_DEFAULT, ControllerSettings
+from .sampled_controller import Q_DESIRED_DEFAULT, ControllerSettings, _State
 
 INPUTS = (("q_BN", 4, "1", "measured attitude of the body frame relative to ECI (TEME), scalar first",
            (1.0, 0.0, 0.0, 0.0)),
@@ -30,6 +36,7 @@ class ControllerSlave(CubeSatSlave):
     default_error_sign = "shortest"
     #: False when the law carries its own timing (the fuzzy genome)
     timing_parameters = True
+    state_types = (_State,)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -93,9 +100,31 @@ class ControllerSlave(CubeSatSlave):
         self.guarded(self._initialise)
 
     def _initialise(self):
+        self.build_model()
+        self.init_values = self.parameter_snapshot()
+        self.log_parameter_summary()
+        self._sample()
+
+    # -- FMU state ------------------------------------------------------------------
+    def has_model(self):
+        return self.controller is not None
+
+    def build_model(self):
         self.prepare_law()
         self.controller = self.make_controller(self.settings())
-        self._sample()
+
+    def drop_model(self):
+        self.controller = None
+        self._dirty = True
+
+    def model_state(self):
+        return {"controller": self.controller.get_state(), "dirty": self._dirty,
+                "zero_field_warned": self._zero_field_warned}
+
+    def restore_model_state(self, state):
+        self.controller.set_state(state["controller"])
+        self._dirty = bool(state["dirty"])
+        self._zero_field_warned = bool(state["zero_field_warned"])
 
     def prepare_law(self):
         """Hook: parse law parameters before the settings are read (fuzzy: the genome)."""
@@ -104,7 +133,12 @@ class ControllerSlave(CubeSatSlave):
         return self.vector("q_BN", 4), self.vector("omega_BN_B", 3), self.vector("b_B", 3)
 
     def _sample(self):
+        st = self.controller.state
+        before = (st.last_cycle, st.t_measured_s, st.measured_inputs)
         self.controller.sample(self.time, *self._inputs())
+        st = self.controller.state
+        if (st.last_cycle, st.t_measured_s, st.measured_inputs) != before:
+            self._log_measurement(st, redone=st.last_cycle == before[0])
         out = self.controller.outputs()
         self.set_vector("m_cmd_B", out["m_cmd_B"])
         self.set_vector("q_err", out["q_err"])
@@ -116,6 +150,17 @@ class ControllerSlave(CubeSatSlave):
             self._zero_field_warned = True
             self.log(f"{self.instance_name}: b_B = 0 at t = {self.time} s (no field measured yet): "
                      "dipole set to zero", Fmi2Status.warning)
+
+    def _log_measurement(self, st, redone):
+        def v(x):
+            return "[" + ", ".join(f"{c:.9g}" for c in x) + "]"
+
+        q, w, b = st.measured_inputs[:4], st.measured_inputs[4:7], st.measured_inputs[7:]
+        gains = "".join(f", {k} = {val:.6g}" for k, val in sorted(st.diag.items()) if isinstance(val, float))
+        self.log_debug(f"t = {self.time!r} s: {'measurement redone (fresher inputs)' if redone else 'measurement'} "
+                       f"of cycle {st.last_cycle}: q_BN = {v(q)}, omega_BN_B = {v(w)} rad/s, b_B = {v(b)} T -> "
+                       f"theta_err = {st.theta_err_deg:.6g} deg, tau_des_B = {v(st.tau_des_B)} N.m, "
+                       f"m_on_B = {v(st.m_on_B)} A.m2{gains}; next switch at {st.t_next_switch_s!r} s")
 
     def after_set(self, name):
         self._dirty = True

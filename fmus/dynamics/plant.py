@@ -93,6 +93,20 @@ def _vec(name, value, n):
     return tuple(float(c) for c in arr)
 
 
+def _vec3(name, value):
+    """_vec(name, value, 3) with a fast path for 3 finite floats in a tuple, list or (3,) array."""
+    if type(value) is np.ndarray and value.shape == (3,) and value.dtype == np.float64:
+        x, y, z = value.tolist()
+    elif type(value) in (tuple, list) and len(value) == 3:
+        x, y, z = value
+    else:
+        return _vec(name, value, 3)
+    if (isinstance(x, float) and isinstance(y, float) and isinstance(z, float)
+            and math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        return (float(x), float(y), float(z))
+    return _vec(name, value, 3)
+
+
 def _scalar(name, value, *, positive=False, nonneg=False):
     try:
         x = float(value)
@@ -449,7 +463,7 @@ class CubeSatPlant:
         leaves the state untouched if the step fails (SGP4 error, non-finite state).
         """
         dt = _scalar("dt_s", dt_s, positive=True)
-        m = torques.clip_dipole(_vec("m_cmd_B_Am2", m_cmd_B_Am2, 3), self._m_max)
+        m = torques.clip_dipole(_vec3("m_cmd_B_Am2", m_cmd_B_Am2), self._m_max)
         n = self._substeps(dt)
         h = dt / n
         t0 = self._t

@@ -1,8 +1,15 @@
-"""Spacecraft-and-environment dynamics FMU. Thin wrapper around plant.py (no physics here)."""
+"""Spacecraft-and-environment dynamics FMU. Thin wrapper around plant.py (no physics here).
+
+FMU state: the plant's ``get_state()`` (integrator state, held dipole,
+environment row and look-ahead cache) plus every variable value (CubeSatSlave).
+Logging: a parameter summary at initialisation (``logInit``, debug) and one
+warning the first time a commanded dipole exceeds m_max_Am2 (it is clipped).
+"""
 from __future__ import annotations
 
 from pythonfmu import Fmi2Causality
 from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
 
 from ..common.slave_base import CubeSatSlave, ModelInputError
 from .plant import CubeSatPlant, PlantParameters
@@ -42,6 +49,7 @@ class CubeSatDynamics(CubeSatSlave):
         super().__init__(**kwargs)
         self.plant = None
         self.time = 0.0
+        self._clip_warned = False
         d = PlantParameters()
         self.add_vector("m_cmd_B", "A.m2", "commanded magnetorquer dipole, body axes (clipped at m_max_Am2)",
                         Fmi2Causality.input, (0.0, 0.0, 0.0))
@@ -94,8 +102,27 @@ class CubeSatDynamics(CubeSatSlave):
         self.guarded(self._initialise)
 
     def _initialise(self):
-        self.plant = CubeSatPlant(self.parameters())
+        self.build_model()
+        self.init_values = self.parameter_snapshot()
+        self.log_parameter_summary()
         self._publish()
+
+    # -- FMU state ------------------------------------------------------------------
+    def has_model(self):
+        return self.plant is not None
+
+    def build_model(self):
+        self.plant = CubeSatPlant(self.parameters())
+
+    def drop_model(self):
+        self.plant = None
+
+    def model_state(self):
+        return {"plant": self.plant.get_state(), "clip_warned": self._clip_warned}
+
+    def restore_model_state(self, state):
+        self.plant.set_state(state["plant"])
+        self._clip_warned = bool(state["clip_warned"])
 
     def _publish(self):
         out = self.plant.outputs()
@@ -115,6 +142,11 @@ class CubeSatDynamics(CubeSatSlave):
         if abs(current_time - (self.time + self.plant.t_s)) > 1e-6 * max(1.0, abs(current_time)):
             raise ModelInputError(f"current_time={current_time!r}: the FMU is at t = {self.time + self.plant.t_s} s")
         self.check_finite_inputs(["m_cmd_B_x", "m_cmd_B_y", "m_cmd_B_z"])
-        self.plant.do_step(float(step_size), self.vector("m_cmd_B", 3))
+        m = self.vector("m_cmd_B", 3)
+        if not self._clip_warned and max(abs(c) for c in m) > self.values["m_max_Am2"]:
+            self._clip_warned = True
+            self.log(f"{self.instance_name}: t = {current_time!r} s: m_cmd_B = {m} exceeds m_max_Am2 = "
+                     f"{self.values['m_max_Am2']!r} A.m2 and is clipped per axis (warned once)", Fmi2Status.warning)
+        self.plant.do_step(float(step_size), m)
         self._publish()
         return True

@@ -17,6 +17,11 @@ from .constants import AU_M, C_LIGHT_MPS, JD_J2000, MU_E_M3PS2, R_EARTH_M, SOLAR
 
 def clip_dipole(m_cmd_B_Am2, m_max_Am2: float) -> tuple[float, float, float]:
     """Per-axis saturation of the commanded dipole at ±m_max (magnetorquer limit, §2.3.2)."""
+    if type(m_cmd_B_Am2) is tuple and len(m_cmd_B_Am2) == 3:      # fast path (plant inner loop)
+        x, y, z = m_cmd_B_Am2
+        lo = -m_max_Am2
+        return (min(max(float(x), lo), m_max_Am2), min(max(float(y), lo), m_max_Am2),
+                min(max(float(z), lo), m_max_Am2))
     return tuple(min(max(float(c), -m_max_Am2), m_max_Am2) for c in m_cmd_B_Am2)
 
 

@@ -175,11 +175,12 @@ static const char *status_category(fmi2Status status)
 
 static int should_forward(const ShimInstance *s, fmi2Status status, const char *category)
 {
-    if (status >= fmi2Error) return 1; /* errors always reach the host */
-    if (!s->loggingOn) return 0;
+    if (status >= fmi2Warning) return 1; /* warnings and errors always reach the host */
+    if (!s->loggingOn) return 0;     /* quiet by default: info/debug only when debug logging is on */
     if (s->nCategories == 0) return 1;
     for (size_t i = 0; i < s->nCategories; ++i)
-        if (category && strcmp(category, s->categories[i]) == 0) return 1;
+        if (strcmp(s->categories[i], "logAll") == 0 || (category && strcmp(category, s->categories[i]) == 0))
+            return 1;
     return 0;
 }
 
@@ -553,6 +554,13 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
+    /* pythonfmu passes only the start time to Python, so the stop time is checked here. */
+    if (stopTimeDefined && !(stopTime >= startTime)) {
+        BEGIN;
+        shim_log(s, fmi2Error, "%s: stopTime=%g: must not be before startTime=%g", s->instanceName, stopTime,
+                 startTime);
+        return fmi2Error;
+    }
     FORWARD(SetupExperiment(s->inner, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime));
 }
 

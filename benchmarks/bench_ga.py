@@ -1,0 +1,113 @@
+"""Benchmark: the genetic algorithm's cost evaluations and a sized-down campaign.
+
+Usage:  .venv/bin/python benchmarks/bench_ga.py [--generations 3] [--population 12] [--workers 2]
+                                               [--hours 10] [--seed 1] [--fmu] [--out DIR]
+
+Prints
+* the wall time of one 10-h candidate evaluation on the direct path (serial, in
+  this process), for the gen-90 genome and a few random ones, and (``--fmu``)
+  of the same gen-90 run through the FMUs, for reference;
+* evaluations per second on ``--workers`` local worker processes;
+* a sized-down ``tune`` (generations × population, 10-h candidates), its wall
+  time, and the extrapolation to the thesis's 90 generations × 50 + 2 (the two
+  elites are cached, so at most 50 + 89 × 50 = 4500 simulations);
+* the speed-up over the thesis (≈ 55 s per candidate, about three days);
+* the best J found beside the gen-90 design's J in the same scenario.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from fmus.controller_fuzzy.thesis_data import THESIS_GENOMES  # noqa: E402
+from orchestrator import ga  # noqa: E402
+from orchestrator.executor import LocalExecutor  # noqa: E402
+from orchestrator.scenario import load_scenario  # noqa: E402
+
+THESIS_S_PER_CANDIDATE = 55.0
+THESIS_GENERATIONS, THESIS_POPULATION, THESIS_ELITES = 90, 50, 2
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--generations", type=int, default=3)
+    ap.add_argument("--population", type=int, default=12)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--hours", type=float, default=10.0)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--fmu", action="store_true", help="also time the gen-90 run through the FMUs")
+    ap.add_argument("--out", help="keep the tune's folder here (default: a temporary folder)")
+    a = ap.parse_args(argv)
+
+    scn = load_scenario(controller="fuzzy", hours=a.hours)
+    tree = ga._base_tree(scn)
+    rng = np.random.default_rng(a.seed)
+    print(f"scenario: design case, {a.hours:g} h, gravity gradient only; direct path (orchestrator.direct)")
+
+    # 1. one candidate, serial
+    ga._warm_up()
+    t = time.perf_counter()
+    gen90 = ga.evaluate_candidate({"tree": tree, "genome": THESIS_GENOMES[90]})
+    t_gen90 = time.perf_counter() - t
+    walls = []
+    for g in ga.random_population(rng, 3):
+        t = time.perf_counter()
+        ga.evaluate_candidate({"tree": tree, "genome": g})
+        walls.append(time.perf_counter() - t)
+    print(f"1 candidate, serial: gen-90 {t_gen90:.2f} s, random genomes {', '.join(f'{w:.2f}' for w in walls)} s")
+    if a.fmu:
+        from orchestrator.fmu_build import DEFAULT_OUT, build_all
+        from orchestrator.master import run_closed_loop
+
+        build_all(DEFAULT_OUT, names=["dynamics", "fuzzy"], progress=lambda s: None)
+        res = run_closed_loop(ga.candidate_scenario(scn, THESIS_GENOMES[90]), DEFAULT_OUT, progress=False)
+        print(f"  same gen-90 run through the FMUs: {res.wall_s['total']:.2f} s, J = {res.metrics.J:.9g} "
+              f"(direct: {gen90['J']:.9g})")
+
+    # 2. throughput on the workers
+    tasks = [{"tree": tree, "genome": g} for g in ga.random_population(rng, 4 * a.workers)]
+    with LocalExecutor(a.workers, initializer=ga._warm_up) as ex:
+        list(ex.map(ga.evaluate_candidate, tasks[: a.workers]))  # start the workers
+        t = time.perf_counter()
+        list(ex.map(ga.evaluate_candidate, tasks))
+        wall = time.perf_counter() - t
+    rate = len(tasks) / wall
+    print(f"{len(tasks)} candidates on {a.workers} workers: {wall:.2f} s -> {rate:.3f} evaluations/s "
+          f"({wall / len(tasks):.2f} s per candidate effective)")
+
+    # 3. sized-down tune
+    cfg = ga.GAConfig(generations=a.generations, population=a.population)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(a.out) if a.out else Path(tmp) / "tune"
+        t = time.perf_counter()
+        res = ga.tune(out, cfg, scn, seed=a.seed, workers=a.workers, best_run=False, log=lambda m: None,
+                      progress=False)
+        wall_tune = time.perf_counter() - t
+    per_eval = wall_tune / max(res.evaluations, 1)
+    full_evals = THESIS_POPULATION + (THESIS_GENERATIONS - 1) * THESIS_POPULATION
+    full_wall = full_evals * per_eval
+    thesis_wall = THESIS_GENERATIONS * (THESIS_POPULATION + THESIS_ELITES) * THESIS_S_PER_CANDIDATE
+    print(f"tune {a.generations} generations x {a.population} (+{cfg.elites} elites), {a.workers} workers: "
+          f"{wall_tune:.1f} s wall, {res.evaluations} simulations ({per_eval:.2f} s each, "
+          f"{1 / per_eval:.3f}/s)")
+    print(f"  extrapolated to {THESIS_GENERATIONS} x {THESIS_POPULATION}+{THESIS_ELITES} "
+          f"(<= {full_evals} simulations): {full_wall / 60:.1f} min "
+          f"(target <= 20 min: {'met' if full_wall <= 1200 else 'not met'}, ratio {full_wall / 1200:.2f})")
+    print(f"  speed-up over the thesis: {THESIS_S_PER_CANDIDATE / per_eval:.0f}x per candidate "
+          f"({THESIS_S_PER_CANDIDATE:.0f} s vs {per_eval:.2f} s); whole design {thesis_wall / 3600:.0f} h "
+          f"(thesis, ~3 days) vs {full_wall / 3600:.2f} h -> {thesis_wall / full_wall:.0f}x")
+    print(f"  best J found: {res.best_J:.6g}; gen-90 design in the same scenario: {gen90['J']:.6g} "
+          f"(ratio {res.best_J / gen90['J']:.3f})")
+    bests = ", ".join(f"{h['best_J']:.5g}" for h in res.history)
+    print(f"  history (best J): {bests}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,655 @@
+"""The thesis's genetic algorithm for the fuzzy gain scheduler (§4.2, §4.3.2, Tables 4.2–4.3).
+
+``python -m orchestrator tune`` (or ``python -m orchestrator.ga``) runs it; see docs/ga.md.
+
+Faithful defaults, every knob in :class:`GAConfig`:
+
+* genome: the 222-digit string of Table 4.3 (``fmus.controller_fuzzy.genome``:
+  its ``LAYOUT`` gives each digit's base, 2, 10 or 4);
+* generation 1: ``population`` (50) uniformly random strings;
+* every later generation: the ``elites`` (2) fittest distinct members copied
+  unchanged, plus ``population`` new members: ``mutation_fraction`` (30 %) by
+  mutation of uniformly random members of the previous generation and the rest
+  (70 %) by two-point crossover of two roulette-wheel parents (both children
+  kept, the last pair's second child dropped when the count is odd);
+* roulette wheel: fitness f = 1/J (``fitness="inverse"``, every member keeps a
+  chance, as §4.2.3 requires) or ``"max_minus"`` f = max(J) − J;
+* mutation: each digit independently with probability ``digit_rate`` (at least
+  one digit per mutant); binary digits flip; base-4 and base-10 digits step by
+  ±1 (random sign) with wrap-around (max+1 → min, min−1 → max), the first method
+  of §4.2.5, which always changes the digit (``nonbinary="random"``: a random
+  allowed value instead, the second method);
+* cost: J of eq 4.3 (Table 4.2) from a closed-loop simulation of the candidate
+  in the scenario (default: 10 h, design case), through ``orchestrator.direct``
+  — the model-code loop that gives the FMU co-simulation's metrics — and
+  ``orchestrator.metrics``, the code behind ``run``;
+* candidates are cached by their canonical string (``encode(decode(g))``: the
+  timing codes below 10 that decode to 10 s map to one entry), so a design is
+  simulated once;
+* a candidate that fails (exception, non-finite J, a worker that dies) is
+  retried ``retries`` times (1), then gets the cost ``penalty`` (1.0, ≫ any real
+  J ≈ 1e-3…1e-2); the campaign goes on.
+
+All random numbers are drawn in the master process from one
+``numpy.random.Generator`` (PCG64) seeded by ``seed``; workers only simulate.
+After each generation a checkpoint (population, costs, RNG state, cache,
+history) is written atomically; ``--resume`` continues from it to the result
+an uninterrupted run gives.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from fmus.controller_fuzzy import genome as gcodec
+
+from .executor import TaskFailure, make_executor
+from .fmu_build import DEFAULT_OUT
+
+__all__ = [
+    "GAConfig", "BASES", "GENOME_LENGTH", "random_population", "mutate", "two_point_crossover",
+    "roulette_select", "fitness_from_costs", "next_generation", "canonical", "evaluate_candidate",
+    "tune", "TuneResult", "add_tune_parser", "cmd_tune", "main",
+]
+
+GENOME_LENGTH = gcodec.GENOME_LENGTH
+#: Base of every digit of the Table 4.3 string (2, 10 or 4).
+BASES = np.concatenate([np.full(f.length, f.base, dtype=np.int64) for f in gcodec.LAYOUT])
+assert BASES.size == GENOME_LENGTH
+CHECKPOINT = "checkpoint.json"
+CHECKPOINT_FORMAT = "ga-checkpoint-v1"
+
+
+@dataclass(frozen=True)
+class GAConfig:
+    """The knobs of the algorithm; the defaults are the thesis's (§4.2–4.3.2)."""
+
+    generations: int = 90            # evaluated generations, the random one included
+    population: int = 50             # size of generation 1 and of the non-elite part of the others
+    elites: int = 2                  # fittest distinct members copied unchanged (§4.2.6)
+    mutation_fraction: float = 0.30  # share of the non-elite members made by mutation (§4.3.2)
+    digit_rate: float = 0.01         # per-digit mutation probability (not printed in the thesis)
+    nonbinary: str = "step"          # base-4/base-10 mutation: "step" (±1 with wrap) or "random"
+    fitness: str = "inverse"         # roulette fitness: "inverse" (1/J) or "max_minus" (max J − J)
+    mutation_selection: str = "uniform"  # parents of mutants: "uniform" (§4.3.2) or "roulette"
+    distinct_parents: bool = True    # redraw the second crossover parent if it is the first
+    penalty: float = 1.0             # cost of a failed candidate
+    retries: int = 1                 # re-evaluations of a failed candidate before the penalty
+
+    def validate(self) -> None:
+        if self.generations < 1:
+            raise ValueError(f"generations={self.generations}: must be >= 1")
+        if self.population < 2:
+            raise ValueError(f"population={self.population}: must be >= 2")
+        if not 0 <= self.elites <= self.population:
+            raise ValueError(f"elites={self.elites}: must be in [0, population]")
+        if not 0.0 <= self.mutation_fraction <= 1.0:
+            raise ValueError(f"mutation_fraction={self.mutation_fraction}: must be in [0, 1]")
+        if not 0.0 <= self.digit_rate <= 1.0:
+            raise ValueError(f"digit_rate={self.digit_rate}: must be in [0, 1]")
+        if self.nonbinary not in ("step", "random"):
+            raise ValueError(f"nonbinary={self.nonbinary!r}: must be 'step' or 'random'")
+        if self.fitness not in ("inverse", "max_minus"):
+            raise ValueError(f"fitness={self.fitness!r}: must be 'inverse' or 'max_minus'")
+        if self.mutation_selection not in ("uniform", "roulette"):
+            raise ValueError(f"mutation_selection={self.mutation_selection!r}: must be 'uniform' or 'roulette'")
+        if not (math.isfinite(self.penalty) and self.penalty > 0):
+            raise ValueError(f"penalty={self.penalty}: must be > 0")
+        if self.retries < 0:
+            raise ValueError(f"retries={self.retries}: must be >= 0")
+
+    @property
+    def n_mutants(self) -> int:
+        return int(round(self.mutation_fraction * self.population))
+
+    @property
+    def n_crossover(self) -> int:
+        return self.population - self.n_mutants
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "GAConfig":
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+
+# --------------------------------------------------------------------------
+# Strings and operators (digits as int arrays; strings for keys and I/O)
+# --------------------------------------------------------------------------
+def to_digits(s: str) -> np.ndarray:
+    return np.frombuffer(s.encode("ascii"), dtype=np.uint8).astype(np.int64) - 48
+
+
+def to_string(d: np.ndarray) -> str:
+    return (np.asarray(d, dtype=np.uint8) + 48).tobytes().decode("ascii")
+
+
+def canonical(s: str) -> str:
+    """The string of the design a genome decodes to (timing codes < 10 become 10)."""
+    return gcodec.encode(gcodec.decode(s))
+
+
+def random_population(rng: np.random.Generator, n: int) -> list[str]:
+    """n strings with every digit uniform over its base."""
+    digits = np.floor(rng.random((n, GENOME_LENGTH)) * BASES).astype(np.int64)
+    return [to_string(row) for row in digits]
+
+
+def mutate(parent: str, rng: np.random.Generator, digit_rate: float, nonbinary: str = "step") -> str:
+    """§4.2.5: each digit with probability digit_rate (at least one), base-respecting.
+
+    Binary digits flip. Base-4/base-10 digits: ``"step"`` adds or subtracts one
+    (random sign), with max+1 → min and min−1 → max; ``"random"`` draws a
+    uniformly random allowed value (which may equal the old one).
+    """
+    d = to_digits(parent)
+    u = rng.random(GENOME_LENGTH)
+    sign = np.where(rng.random(GENOME_LENGTH) < 0.5, -1, 1)
+    rand = np.floor(rng.random(GENOME_LENGTH) * BASES).astype(np.int64)
+    mask = u < digit_rate
+    if not mask.any():
+        mask[int(rng.integers(GENOME_LENGTH))] = True
+    binary = BASES == 2
+    new = d.copy()
+    mb = mask & binary
+    new[mb] = 1 - d[mb]
+    mn = mask & ~binary
+    if nonbinary == "step":
+        new[mn] = (d[mn] + sign[mn]) % BASES[mn]
+    else:
+        new[mn] = rand[mn]
+    return to_string(new)
+
+
+def two_point_crossover(a: str, b: str, rng: np.random.Generator) -> tuple[str, str]:
+    """§4.2.4: two distinct cut points between digits; the parents swap the digits between them."""
+    i, j = sorted(int(x) for x in rng.choice(np.arange(1, GENOME_LENGTH), size=2, replace=False))
+    return a[:i] + b[i:j] + a[j:], b[:i] + a[i:j] + b[j:]
+
+
+def fitness_from_costs(costs, kind: str = "inverse") -> np.ndarray:
+    """Roulette fitness (higher = fitter) from costs J (lower = better)."""
+    J = np.asarray(costs, dtype=float)
+    if kind == "inverse":
+        return 1.0 / np.maximum(J, 1e-300)
+    f = J.max() - J
+    return f if f.sum() > 0 else np.ones_like(J)
+
+
+def roulette_select(fitness: np.ndarray, rng: np.random.Generator) -> int:
+    """§4.2.3: normalised fitness as slices of [0, 1); one uniform draw picks a member."""
+    cum = np.cumsum(fitness / fitness.sum())
+    return int(min(np.searchsorted(cum, rng.random(), side="right"), len(cum) - 1))
+
+
+def elite_indices(population: list[str], costs, n: int) -> list[int]:
+    """Indices of the n lowest costs among distinct designs (stable: earlier index wins ties)."""
+    out, seen = [], set()
+    for i in np.argsort(np.asarray(costs, dtype=float), kind="stable"):
+        key = canonical(population[i])
+        if key in seen:
+            continue
+        seen.add(key)
+        out.append(int(i))
+        if len(out) == n:
+            break
+    return out
+
+
+def next_generation(population: list[str], costs, rng: np.random.Generator, cfg: GAConfig):
+    """The next generation: (members, origins) with origins "elite" / "mutation" / "crossover"."""
+    costs = np.asarray(costs, dtype=float)
+    fit = fitness_from_costs(costs, cfg.fitness)
+    members, origins = [], []
+    for i in elite_indices(population, costs, cfg.elites):
+        members.append(population[i])
+        origins.append("elite")
+    for _ in range(cfg.n_mutants):
+        if cfg.mutation_selection == "uniform":
+            i = int(rng.integers(len(population)))
+        else:
+            i = roulette_select(fit, rng)
+        members.append(mutate(population[i], rng, cfg.digit_rate, cfg.nonbinary))
+        origins.append("mutation")
+    n_cross = cfg.n_crossover
+    while n_cross > 0:
+        i = roulette_select(fit, rng)
+        j = roulette_select(fit, rng)
+        if cfg.distinct_parents:
+            for _ in range(100):
+                if j != i:
+                    break
+                j = roulette_select(fit, rng)
+        c1, c2 = two_point_crossover(population[i], population[j], rng)
+        for c in (c1, c2)[:n_cross]:
+            members.append(c)
+            origins.append("crossover")
+        n_cross -= 2
+    return members, origins
+
+
+# --------------------------------------------------------------------------
+# Cost of one candidate (runs in the workers)
+# --------------------------------------------------------------------------
+def _warm_up():
+    """Worker initialiser: import the simulation code before the first candidate."""
+    import orchestrator.direct  # noqa: F401
+    import orchestrator.scenario  # noqa: F401
+
+
+def candidate_scenario(base, genome: str):
+    """The scenario of one candidate: the base scenario with the fuzzy controller and this genome."""
+    return base.with_overrides({"run.controller": "fuzzy", "controller.fuzzy.genome": genome,
+                                "controller.fuzzy.design_json": ""})
+
+
+def evaluate_candidate(task: dict) -> dict:
+    """Metrics of one candidate: ``task`` = {tree, source, genome, evaluator, fmu_dir}.
+
+    evaluator "direct" (default): ``orchestrator.direct.run_direct``; "fmu": the
+    FMPy master with the FMUs (``master.run_closed_loop``). Raises on a
+    non-finite J.
+    """
+    from .scenario import Scenario
+
+    scn = candidate_scenario(Scenario(task["tree"], task.get("source", "ga")), task["genome"])
+    if task.get("evaluator", "direct") == "fmu":
+        from .master import run_closed_loop
+
+        m = run_closed_loop(scn, Path(task.get("fmu_dir") or DEFAULT_OUT), progress=False).metrics
+    else:
+        from .direct import run_direct
+
+        m, _ = run_direct(scn)
+    d = m.as_dict()
+    if not all(math.isfinite(v) for v in d.values()):
+        raise FloatingPointError(f"non-finite metrics {d}")
+    return d
+
+
+# --------------------------------------------------------------------------
+# Campaign
+# --------------------------------------------------------------------------
+@dataclass
+class TuneResult:
+    out_dir: Path
+    best_genome: str
+    best_J: float
+    best_metrics: dict
+    history: list = field(default_factory=list)
+    evaluations: int = 0
+    failures: int = 0
+    wall_s: float = 0.0
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _scenario_fingerprint(tree: dict) -> str:
+    return hashlib.sha1(json.dumps(tree, sort_keys=True).encode()).hexdigest()
+
+
+def _base_tree(scn) -> dict:
+    """The scenario tree without the candidate-specific values (the same for every candidate)."""
+    import copy
+
+    t = copy.deepcopy(scn.tree)
+    t["run"]["controller"] = "fuzzy"
+    t["controller"]["fuzzy"]["genome"] = "gen90"
+    t["controller"]["fuzzy"]["design_json"] = ""
+    return t
+
+
+def _progress_bar(total: int, desc: str, enabled):
+    if not (sys.stderr.isatty() if enabled is None else enabled):
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, desc=desc, unit="cand", leave=False)
+
+
+def _write_history_csv(path: Path, history: list) -> None:
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    cols = ["generation", "best_J", "mean_J", "n_members", "n_evaluated", "n_failed", "wall_s", "best_genome"]
+    w.writerow(cols)
+    for h in history:
+        w.writerow([h[c] for c in cols])
+    _atomic_write(path, buf.getvalue())
+
+
+def plot_history(history: list, path: Path) -> Path:
+    """PNG of the best and mean cost per generation."""
+    from matplotlib.figure import Figure
+
+    g = [h["generation"] for h in history]
+    fig = Figure(figsize=(7, 4), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(g, [h["best_J"] for h in history], "o-", ms=3, label="best J")
+    ax.plot(g, [h["mean_J"] for h in history], "s--", ms=3, label="mean J (members that did not fail)")
+    ax.set_yscale("log")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("cost J (eq 4.3)")
+    ax.set_title("genetic algorithm: cost history")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+class _Campaign:
+    def __init__(self, out_dir: Path, cfg: GAConfig, tree: dict, source: str, seed: int, evaluator: str,
+                 fmu_dir: Path, cost_fn, log, progress):
+        self.out = out_dir
+        self.cfg = cfg
+        self.tree = tree
+        self.source = source
+        self.seed = seed
+        self.evaluator = evaluator
+        self.fmu_dir = fmu_dir
+        self.cost_fn = cost_fn or evaluate_candidate
+        self.log = log
+        self.progress = progress
+        self.fingerprint = _scenario_fingerprint(tree)
+        self.cache: dict[str, dict] = {}
+        self.history: list[dict] = []
+        self.evaluations = 0
+        self.failures = 0
+
+    def key(self, canon: str) -> str:
+        h = hashlib.sha1(f"{self.fingerprint}:{self.evaluator}:{canon}".encode()).hexdigest()
+        return f"ga-{self.evaluator}-{h[:24]}"
+
+    def evaluate(self, executor, population: list[str], gen: int) -> tuple[list[float], int, int]:
+        canon = [canonical(g) for g in population]
+        todo = list(dict.fromkeys(c for c in canon if c not in self.cache))
+        n_fail = 0
+        if todo:
+            keys = [self.key(c) for c in todo]
+            by_key = dict(zip(keys, todo))
+            tasks = [{"tree": self.tree, "source": self.source, "genome": c, "evaluator": self.evaluator,
+                      "fmu_dir": str(self.fmu_dir)} for c in todo]
+            bar = _progress_bar(len(todo), f"generation {gen}/{self.cfg.generations}", self.progress)
+            results = {}
+            for k, r in executor.map(self.cost_fn, tasks, keys):
+                results[by_key[k]] = r
+                if bar is not None:
+                    bar.update(1)
+            if bar is not None:
+                bar.close()
+            for c in todo:  # in a fixed order, whatever the completion order
+                r = results[c]
+                if isinstance(r, TaskFailure):
+                    n_fail += 1
+                    self.log(f"  candidate failed -> penalty {self.cfg.penalty:g}: {r}")
+                    self.cache[c] = {"J": self.cfg.penalty, "failed": True, "error": r.error}
+                else:
+                    self.cache[c] = {**{k: float(v) for k, v in r.items()}, "failed": False}
+            self.evaluations += len(todo)
+            self.failures += n_fail
+        return [self.cache[c]["J"] for c in canon], len(todo), n_fail
+
+    def record(self, gen: int, population: list[str], costs: list[float], n_eval: int, n_fail: int,
+               wall: float) -> dict:
+        canon = [canonical(g) for g in population]
+        ok = [c for c, k in zip(costs, canon) if not self.cache[k]["failed"]]
+        i = int(np.argmin(costs))
+        h = {"generation": gen, "best_J": float(costs[i]), "mean_J": float(np.mean(ok)) if ok else float("nan"),
+             "n_members": len(population), "n_evaluated": n_eval, "n_failed": n_fail,
+             "n_failed_members": len(costs) - len(ok), "wall_s": round(wall, 3), "best_genome": population[i]}
+        self.history.append(h)
+        self.log(f"generation {gen}/{self.cfg.generations}: best J = {h['best_J']:.6g}, mean J = "
+                 f"{h['mean_J']:.6g} ({len(population)} members, {n_eval} simulated, {n_fail} failed, "
+                 f"{wall:.1f} s)  best = {h['best_genome']}")
+        return h
+
+    def checkpoint(self, gen_done: int, population, costs, rng: np.random.Generator, complete: bool):
+        state = {
+            "format": CHECKPOINT_FORMAT, "config": asdict(self.cfg), "seed": self.seed,
+            "scenario": {"tree": self.tree, "source": self.source}, "evaluator": self.evaluator,
+            "generation": gen_done, "complete": complete, "population": list(population),
+            "costs": [float(c) for c in costs], "rng_state": rng.bit_generator.state,
+            "cache": self.cache, "history": self.history,
+            "evaluations": self.evaluations, "failures": self.failures,
+        }
+        _atomic_write(self.out / CHECKPOINT, json.dumps(state))
+        _write_history_csv(self.out / "history.csv", self.history)
+
+
+def _restore_rng(state: dict) -> np.random.Generator:
+    bg = getattr(np.random, state["bit_generator"])()
+    bg.state = state
+    return np.random.Generator(bg)
+
+
+def _load_checkpoint(out_dir: Path) -> dict:
+    path = out_dir / CHECKPOINT
+    if not path.exists():
+        raise FileNotFoundError(f"--resume {out_dir}: no {CHECKPOINT} there")
+    state = json.loads(path.read_text())
+    if state.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint")
+    return state
+
+
+def tune(out_dir, config: GAConfig | None = None, scenario=None, seed: int | None = None, *,
+         resume: bool = False, generations: int | None = None, executor=None, workers: int | None = None,
+         dask: str | None = None, dask_local: int | None = None, evaluator: str = "direct",
+         fmu_dir=DEFAULT_OUT, best_run: bool = True, cost_fn=None, log=print,
+         progress: bool | None = None) -> TuneResult:
+    """Run (or with ``resume=True`` continue) a GA campaign in out_dir; returns the best candidate.
+
+    scenario: the base :class:`~orchestrator.scenario.Scenario` (default: the
+    design case, 10 h); the controller is set to fuzzy and the genome to each
+    candidate. executor: an object from :func:`orchestrator.executor.make_executor`
+    (default: one made from workers / dask / dask_local, closed at the end).
+    On resume the configuration, seed, scenario and evaluator come from the
+    checkpoint; ``generations`` may extend the run. cost_fn: a module-level
+    replacement of :func:`evaluate_candidate` (tests).
+    """
+    out = Path(out_dir)
+    t0 = time.perf_counter()
+    if resume:
+        st = _load_checkpoint(out)
+        cfg = GAConfig.from_dict(st["config"])
+        if generations is not None:
+            cfg = replace(cfg, generations=int(generations))
+        cfg.validate()
+        camp = _Campaign(out, cfg, st["scenario"]["tree"], st["scenario"]["source"], int(st["seed"]),
+                         st["evaluator"], Path(fmu_dir), cost_fn, log, progress)
+        camp.cache = st["cache"]
+        camp.history = st["history"]
+        camp.evaluations = st.get("evaluations", 0)
+        camp.failures = st.get("failures", 0)
+        rng = _restore_rng(st["rng_state"])
+        population, costs, gen_done = st["population"], st["costs"], int(st["generation"])
+        log(f"resuming {out} after generation {gen_done}/{cfg.generations} (seed {camp.seed})")
+    else:
+        cfg = config or GAConfig()
+        if generations is not None:
+            cfg = replace(cfg, generations=int(generations))
+        cfg.validate()
+        if (out / CHECKPOINT).exists():
+            raise ValueError(f"{out} already holds a campaign ({CHECKPOINT}): resume it with --resume {out} "
+                             "or choose another --out")
+        if scenario is None:
+            from .scenario import load_scenario
+
+            scenario = load_scenario(controller="fuzzy")
+        if evaluator not in ("direct", "fmu"):
+            raise ValueError(f"evaluator={evaluator!r}: must be 'direct' or 'fmu'")
+        if seed is None:
+            seed = int(np.random.SeedSequence().entropy)
+        out.mkdir(parents=True, exist_ok=True)
+        camp = _Campaign(out, cfg, _base_tree(scenario), scenario.source, int(seed), evaluator, Path(fmu_dir),
+                         cost_fn, log, progress)
+        rng = np.random.default_rng(camp.seed)
+        population, costs, gen_done = random_population(rng, cfg.population), None, 0
+
+    own_executor = executor is None
+    if gen_done < cfg.generations and own_executor:
+        executor = make_executor(workers=workers, dask=dask, dask_local=dask_local, initializer=_warm_up,
+                                 retries=cfg.retries)
+    try:
+        if gen_done < cfg.generations:
+            log(f"genetic algorithm: {cfg.generations} generations, population {cfg.population} + "
+                f"{cfg.elites} elites, seed {camp.seed}, {camp.tree['run']['hours']:g}-h candidates, "
+                f"{executor.description if hasattr(executor, 'description') else executor}")
+        while gen_done < cfg.generations:
+            tg = time.perf_counter()
+            if gen_done > 0:
+                population, _ = next_generation(population, costs, rng, cfg)
+            gen = gen_done + 1
+            costs, n_eval, n_fail = camp.evaluate(executor, population, gen)
+            camp.record(gen, population, costs, n_eval, n_fail, time.perf_counter() - tg)
+            gen_done = gen
+            camp.checkpoint(gen_done, population, costs, rng, complete=gen_done >= cfg.generations)
+    finally:
+        if own_executor and executor is not None:
+            executor.close()
+    return _finish(camp, population, costs, best_run, time.perf_counter() - t0)
+
+
+def _finish(camp: _Campaign, population, costs, best_run: bool, wall: float) -> TuneResult:
+    out = camp.out
+    i = int(np.argmin(costs))
+    best = population[i]
+    entry = camp.cache[canonical(best)]
+    metrics = {k: entry[k] for k in ("theta_ave_deg", "omega_ave", "t_f", "J") if k in entry}
+    design = gcodec.decode(best)
+    (out / "best_design.json").write_text(gcodec.to_json(design, indent=2))
+    plot_history(camp.history, out / "cost_history.png")
+    doc = {
+        "genome": best, "J": float(costs[i]), "metrics": metrics, "failed": entry.get("failed", False),
+        "design": gcodec.to_dict(design), "gains": design.gains(),
+        "design_json_file": "best_design.json",
+        "seed": camp.seed, "config": asdict(camp.cfg), "evaluator": camp.evaluator,
+        "generations": len(camp.history), "evaluations": camp.evaluations, "failures": camp.failures,
+        "history": [{k: h[k] for k in ("generation", "best_J", "mean_J")} for h in camp.history],
+        "scenario": {"source": camp.source, "hours": camp.tree["run"]["hours"],
+                     "aero": camp.tree["disturbances"]["aero"]},
+    }
+    if best_run:
+        from .fmu_build import build_all
+        from .runs import run_to_dir
+        from .scenario import Scenario
+
+        build_all(camp.fmu_dir, names=["dynamics", "fuzzy"], progress=lambda s: None)
+        scn = candidate_scenario(Scenario(camp.tree, camp.source), best)
+        res = run_to_dir(scn, out / "best_run", camp.fmu_dir, rerun="file", plots=True, progress=False)
+        doc["J_fmu_run"] = res.metrics.J
+        rel = abs(res.metrics.J - doc["J"]) / max(abs(doc["J"]), 1e-300)
+        doc["J_fmu_run_rel_diff"] = rel
+        if rel > 1e-9:
+            camp.log(f"warning: the FMU run of the best genome gives J = {res.metrics.J:.9g}, "
+                     f"the GA's cost was {doc['J']:.9g} (rel. diff {rel:.2e})")
+    _atomic_write(out / "best.json", json.dumps(doc, indent=2))
+    camp.log(f"best J = {doc['J']:.6g} after {len(camp.history)} generations ({camp.evaluations} simulations, "
+             f"{camp.failures} failed) -> {out / 'best.json'}")
+    return TuneResult(out, best, float(costs[i]), metrics, camp.history, camp.evaluations, camp.failures, wall)
+
+
+# --------------------------------------------------------------------------
+# Command line
+# --------------------------------------------------------------------------
+def add_tune_parser(sub) -> argparse.ArgumentParser:
+    """Add the ``tune`` subcommand to cli.make_parser's subparsers (sets fn=cmd_tune)."""
+    from .cli import _add_scenario_args
+
+    d = GAConfig()
+    p = sub.add_parser("tune", help="genetic algorithm for the fuzzy gain scheduler (thesis §4.2-4.3)",
+                       description="Genetic-fuzzy design (thesis §4.2, §4.3.2); docs/ga.md. Writes DIR/best.json, "
+                                   "best_design.json, history.csv, cost_history.png, best_run/, checkpoint.json.")
+    _add_scenario_args(p, controller=False)
+    p.add_argument("--generations", type=int, help=f"evaluated generations (default {d.generations}; "
+                                                    "with --resume: extend to this many)")
+    p.add_argument("--population", type=int, default=d.population, help=f"members (default {d.population})")
+    p.add_argument("--elites", type=int, default=d.elites, help=f"elites kept unchanged (default {d.elites})")
+    p.add_argument("--mutation-fraction", type=float, default=d.mutation_fraction,
+                   help=f"share of new members by mutation (default {d.mutation_fraction})")
+    p.add_argument("--digit-rate", type=float, default=d.digit_rate,
+                   help=f"per-digit mutation probability (default {d.digit_rate})")
+    p.add_argument("--nonbinary", choices=("step", "random"), default=d.nonbinary,
+                   help="base-4/10 digit mutation: ±1 with wrap-around, or a random value (default step)")
+    p.add_argument("--fitness", choices=("inverse", "max_minus"), default=d.fitness,
+                   help="roulette fitness from J: 1/J or max(J)-J (default inverse)")
+    p.add_argument("--penalty", type=float, default=d.penalty, help=f"cost of a failed candidate ({d.penalty})")
+    p.add_argument("--retries", type=int, default=d.retries, help=f"retries of a failed candidate ({d.retries})")
+    p.add_argument("--seed", type=int, help="random seed (default: fresh entropy, recorded in best.json)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: the available cores; "
+                                               "0 = in this process)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--dask", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+    g.add_argument("--dask-local", type=int, metavar="N", help="start a Dask LocalCluster of N workers")
+    p.add_argument("--evaluator", choices=("direct", "fmu"), default="direct",
+                   help="candidate simulation: model-code loop (default; = the FMU run's J) or the FMUs")
+    p.add_argument("--out", help="output folder (default out/tune)")
+    p.add_argument("--resume", metavar="DIR", help="continue the campaign checkpointed in DIR")
+    p.add_argument("--no-best-run", action="store_true", help="skip the FMU run of the best candidate")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(fn=cmd_tune)
+    return p
+
+
+def cmd_tune(args) -> int:
+    from .scenario import load_scenario
+
+    def log(msg):
+        print(msg, flush=True)
+
+    common = dict(workers=args.workers, dask=args.dask, dask_local=args.dask_local, fmu_dir=Path(args.fmu_dir),
+                  best_run=not args.no_best_run, log=log, progress=False if args.quiet else None)
+    if args.resume:
+        if args.out and Path(args.out) != Path(args.resume):
+            raise ValueError("--resume DIR writes into DIR: drop --out or give the same folder")
+        tune(Path(args.resume), resume=True, generations=args.generations, **common)
+        return 0
+    cfg = GAConfig(generations=args.generations or GAConfig.generations, population=args.population,
+                   elites=args.elites, mutation_fraction=args.mutation_fraction, digit_rate=args.digit_rate,
+                   nonbinary=args.nonbinary, fitness=args.fitness, penalty=args.penalty, retries=args.retries)
+    scn = load_scenario(args.scenario, overrides=args.set or (), controller="fuzzy", hours=args.hours)
+    tune(Path(args.out or "out/tune"), cfg, scn, args.seed, evaluator=args.evaluator, **common)
+    return 0
+
+
+def main(argv=None) -> int:
+    """``python -m orchestrator.ga [tune options]``: the tune command without cli.py."""
+    ap = argparse.ArgumentParser(prog="python -m orchestrator.ga")
+    sub = ap.add_subparsers(dest="command")
+    add_tune_parser(sub)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] != "tune":
+        argv = ["tune", *argv]
+    args = ap.parse_args(argv)
+    from .scenario import ScenarioError
+
+    try:
+        return args.fn(args)
+    except (ScenarioError, ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

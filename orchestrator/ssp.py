@@ -1,0 +1,329 @@
+"""SSP 1.0 export of the closed loop, and two fixed-step runners of it (libcosim, and a Jacobi FMPy loop).
+
+``export_ssp(scn, out)`` writes an SSP 1.0 package (a zip file):
+
+```
+SystemStructure.ssd          the system: two components, their connectors, all connections,
+                             DefaultExperiment (0 .. run.hours, fixed step as an OSP annotation)
+resources/dynamics.fmu       the dynamics FMU
+resources/<controller>.fmu   the controller FMU (pd, lqr or fuzzy)
+resources/dynamics.ssv       SSP ParameterValues: the scenario's dynamics parameters
+resources/<controller>.ssv   SSP ParameterValues: the scenario's controller parameters
+```
+
+The parameter values are ``orchestrator.master.plant_parameters`` /
+``controller_parameters`` of the scenario, referenced from the components'
+``ssd:ParameterBindings``. The connections: dynamics ``q_BN_*``,
+``omega_BN_B_*``, ``b_B_*`` → the controller's inputs of the same names, and
+the controller's ``m_cmd_B_*`` → the dynamics input of the same names.
+
+``run_libcosim(ssp)`` runs the package in libcosim (PyPI ``libcosimpy``, a
+test-only dependency) at its fixed step and returns the traces;
+``run_jacobi(scn)`` runs the same system through FMPy with libcosim's
+coupling (Jacobi: both FMUs step in parallel and exchange outputs after the
+step), so the two can be compared value for value. docs/fmus.md explains how
+that coupling differs from our master's (orchestrator/master.py, Gauss–Seidel,
+controller first).
+
+CLI: ``python -m orchestrator export-ssp --controller {pd,lqr,fuzzy} --out FILE.ssp``
+(``add_export_ssp_parser``).
+"""
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+
+from .fmu_build import DEFAULT_OUT, build_fmu, fmu_path
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+for _p, _u in NS.items():
+    ET.register_namespace(_p, _u)
+
+#: dynamics outputs wired to the controller inputs of the same names
+PLANT_TO_CONTROLLER = tuple([f"q_BN_{c}" for c in "wxyz"] + [f"omega_BN_B_{c}" for c in "xyz"] +
+                            [f"b_B_{c}" for c in "xyz"])
+#: controller outputs wired to the dynamics inputs of the same names
+CONTROLLER_TO_PLANT = tuple(f"m_cmd_B_{c}" for c in "xyz")
+PLANT_NAME = "dynamics"
+SSD_NAME = "SystemStructure.ssd"
+
+
+def _q(prefix, tag):
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def connections(controller: str):
+    """(startElement, startConnector, endElement, endConnector) of every connection of the closed loop."""
+    return ([(PLANT_NAME, n, controller, n) for n in PLANT_TO_CONTROLLER] +
+            [(controller, n, PLANT_NAME, n) for n in CONTROLLER_TO_PLANT])
+
+
+def _fmt_value(v):
+    if isinstance(v, bool):
+        return "Boolean", "true" if v else "false"
+    if isinstance(v, str):
+        return "String", v
+    x = float(v)
+    if not math.isfinite(x):
+        raise ValueError(f"parameter value {v!r} is not finite")
+    return "Real", repr(x)  # shortest repr: round-trips exactly
+
+
+def parameter_set_xml(name: str, params: dict) -> bytes:
+    """An SSP 1.0 ParameterValues document (.ssv) with one ParameterSet."""
+    root = ET.Element(_q("ssv", "ParameterSet"), {"version": "1.0", "name": name})
+    ps = ET.SubElement(root, _q("ssv", "Parameters"))
+    for key, value in params.items():
+        kind, text = _fmt_value(value)
+        p = ET.SubElement(ps, _q("ssv", "Parameter"), {"name": key})
+        ET.SubElement(p, _q("ssv", kind), {"value": text})
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def _model_variables(fmu: Path):
+    from fmpy import read_model_description
+
+    return read_model_description(str(fmu)).modelVariables
+
+
+def _component(system_elements, name, fmu_rel, ssv_rel, variables):
+    comp = ET.SubElement(system_elements, _q("ssd", "Component"),
+                         {"name": name, "type": "application/x-fmu-sharedlibrary", "source": fmu_rel})
+    conns = ET.SubElement(comp, _q("ssd", "Connectors"))
+    for v in variables:
+        if v.causality not in ("input", "output") or v.type != "Real":
+            continue
+        c = ET.SubElement(conns, _q("ssd", "Connector"), {"name": v.name, "kind": v.causality})
+        if v.description:
+            c.set("description", v.description)
+        ET.SubElement(c, _q("ssc", "Real"))
+    pb = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
+    ET.SubElement(pb, _q("ssd", "ParameterBinding"),
+                  {"type": "application/x-ssp-parameter-set", "source": ssv_rel})
+    return comp
+
+
+def system_structure_xml(controller: str, plant_vars, ctrl_vars, stop_time_s: float, step_s: float,
+                         name: str = "") -> bytes:
+    """The SystemStructure.ssd (SSP 1.0) of the closed loop."""
+    root = ET.Element(_q("ssd", "SystemStructureDescription"),
+                      {"version": "1.0", "name": name or f"cubesat_{controller}_closed_loop",
+                       "generationTool": "cubesat-mac-fmi orchestrator/ssp.py"})
+    system = ET.SubElement(root, _q("ssd", "System"),
+                           {"name": "closed_loop",
+                            "description": f"CubeSat dynamics and the {controller} magnetic attitude controller"})
+    elements = ET.SubElement(system, _q("ssd", "Elements"))
+    _component(elements, PLANT_NAME, f"resources/{PLANT_NAME}.fmu", f"resources/{PLANT_NAME}.ssv", plant_vars)
+    _component(elements, controller, f"resources/{controller}.fmu", f"resources/{controller}.ssv", ctrl_vars)
+    conns = ET.SubElement(system, _q("ssd", "Connections"))
+    for se, sc, ee, ec in connections(controller):
+        ET.SubElement(conns, _q("ssd", "Connection"),
+                      {"startElement": se, "startConnector": sc, "endElement": ee, "endConnector": ec})
+    de = ET.SubElement(root, _q("ssd", "DefaultExperiment"), {"startTime": "0.0", "stopTime": repr(float(stop_time_s))})
+    ann = ET.SubElement(ET.SubElement(de, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                        {"type": "com.opensimulationplatform"})
+    alg = ET.SubElement(ann, _q("osp", "Algorithm"))
+    ET.SubElement(alg, _q("osp", "FixedStepAlgorithm"), {"baseStepSize": repr(float(step_s))})
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def export_ssp(scn, out, fmu_dir: Path = DEFAULT_OUT, step_s: float | None = None) -> Path:
+    """Write the scenario's closed loop as an SSP 1.0 package; returns its path.
+
+    ``step_s``: the fixed step of the DefaultExperiment's OSP annotation
+    (default: the scenario's ``run.output_step_s``). The FMUs are built if needed.
+    """
+    from .master import controller_parameters, plant_parameters
+
+    name = scn.controller
+    out = Path(out)
+    step = float(scn["run.output_step_s"] if step_s is None else step_s)
+    if not (math.isfinite(step) and step > 0):
+        raise ValueError(f"step_s={step_s!r}: must be > 0 s")
+    plant_fmu = build_fmu(PLANT_NAME, fmu_dir)
+    ctrl_fmu = build_fmu(name, fmu_dir)
+    ssd = system_structure_xml(name, _model_variables(plant_fmu), _model_variables(ctrl_fmu),
+                               float(scn["run.hours"]) * 3600.0, step)
+    files = {
+        SSD_NAME: ssd,
+        f"resources/{PLANT_NAME}.ssv": parameter_set_xml(PLANT_NAME, plant_parameters(scn)),
+        f"resources/{name}.ssv": parameter_set_xml(name, controller_parameters(scn)),
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=out.name + ".", suffix=".tmp", dir=out.parent)
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
+            for arc, data in files.items():
+                z.writestr(arc, data)
+            z.write(plant_fmu, f"resources/{PLANT_NAME}.fmu")
+            z.write(ctrl_fmu, f"resources/{name}.fmu")
+        os.replace(tmp, out)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return out
+
+
+# -- runners -------------------------------------------------------------------------------------
+#: traced variables: (component role, names)
+TRACE_PLANT = tuple([f"q_BN_{c}" for c in "wxyz"] + [f"omega_BN_B_{c}" for c in "xyz"])
+TRACE_CTRL = CONTROLLER_TO_PLANT
+
+
+def run_libcosim(ssp_path, t_end_s: float | None = None, step_s: float | None = None,
+                 log_level: str | None = "warning") -> dict:
+    """Run an exported SSP in libcosim (libcosimpy) at a fixed step.
+
+    Returns ``{"t_s": array, <variable>: array, ...}`` for q_BN_*, omega_BN_B_*
+    (dynamics) and m_cmd_B_* (controller), sampled at every step from t = 0.
+    ``t_end_s`` defaults to the DefaultExperiment's stopTime, ``step_s`` to the
+    package's OSP fixed-step annotation. ``log_level``: libcosim's (process-wide)
+    output level, one of trace/debug/info/warning/error/fatal, None to leave it;
+    libcosim enables the FMUs' debug logging and prints their messages at 'trace'.
+    """
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    if log_level is not None:
+        log_output_level(CosimLogLevel[log_level.upper()])
+
+    ssp_path = Path(ssp_path)
+    with zipfile.ZipFile(ssp_path) as z:
+        root = ET.fromstring(z.read(SSD_NAME))
+    de = root.find("ssd:DefaultExperiment", NS)
+    if t_end_s is None:
+        t_end_s = float(de.get("stopTime"))
+    if step_s is None:
+        step_s = float(de.find(".//osp:FixedStepAlgorithm", NS).get("baseStepSize"))
+    n_steps = int(round(t_end_s / step_s))
+    ex = CosimExecution.from_ssp_file(str(ssp_path.resolve()), step_size=int(round(step_s * 1e9)))
+    infos = {s.name.decode(): s.index for s in ex.slave_infos()}
+    ctrl_name = next(n for n in infos if n != PLANT_NAME)
+    refs = {}
+    for role, names in ((PLANT_NAME, TRACE_PLANT), (ctrl_name, TRACE_CTRL)):
+        idx = infos[role]
+        by_name = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
+        refs[role] = (idx, [by_name[n] for n in names])
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    rows = []
+
+    def sample(t):
+        row = [t]
+        for role in (PLANT_NAME, ctrl_name):
+            idx, vrs = refs[role]
+            row += list(obs.last_real_values(idx, vrs))
+        rows.append(row)
+
+    if not ex.step(1):  # initialisation, then the first step
+        raise RuntimeError("libcosim: the first step failed")
+    sample(step_s)
+    for k in range(2, n_steps + 1):
+        if not ex.step(1):
+            raise RuntimeError(f"libcosim: step {k} failed")
+        sample(k * step_s)
+    arr = np.array(rows)
+    out = {"t_s": arr[:, 0]}
+    for i, n in enumerate(TRACE_PLANT + TRACE_CTRL):
+        out[n] = arr[:, i + 1]
+    return out
+
+
+def run_jacobi(scn, fmu_dir: Path = DEFAULT_OUT, step_s: float | None = None) -> dict:
+    """The closed loop through FMPy with libcosim's fixed-step (Jacobi) coupling.
+
+    Both FMUs are initialised (the controller with its default inputs, as
+    libcosim propagates the plant's start values during initialisation); then
+    at every step both get the other's outputs of the previous communication
+    point, both step over [t, t + h], and the outputs are exchanged after the
+    step. Returns the same traces as run_libcosim (from t = h).
+    """
+    from .fmi_component import FmuComponent
+    from .master import controller_parameters, plant_parameters
+
+    h = float(scn["run.output_step_s"] if step_s is None else step_s)
+    t_end = float(scn["run.hours"]) * 3600.0
+    n_steps = int(round(t_end / h))
+    plant = FmuComponent(fmu_path(PLANT_NAME, fmu_dir), "dynamics_jacobi")
+    ctrl = FmuComponent(fmu_path(scn.controller, fmu_dir), f"{scn.controller}_jacobi", log_level="error")
+    try:
+        plant.initialize(plant_parameters(scn), 0.0, t_end)
+        ctrl.initialize(controller_parameters(scn), 0.0, t_end)
+        p_out, p_in = plant.refs(PLANT_TO_CONTROLLER), plant.refs(CONTROLLER_TO_PLANT)
+        c_in, c_out = ctrl.refs(PLANT_TO_CONTROLLER), ctrl.refs(CONTROLLER_TO_PLANT)
+        p_trace = plant.refs(TRACE_PLANT)
+        y = plant.fmu.getReal(p_out)
+        u = ctrl.fmu.getReal(c_out)
+        rows = []
+        for k in range(n_steps):
+            t = k * h
+            ctrl.fmu.setReal(c_in, y)
+            plant.fmu.setReal(p_in, u)
+            ctrl.do_step(t, h)
+            plant.do_step(t, h)
+            y = plant.fmu.getReal(p_out)
+            u = ctrl.fmu.getReal(c_out)
+            rows.append([(k + 1) * h, *plant.fmu.getReal(p_trace), *u])
+    finally:
+        ctrl.close()
+        plant.close()
+    arr = np.array(rows)
+    out = {"t_s": arr[:, 0]}
+    for i, n in enumerate(TRACE_PLANT + TRACE_CTRL):
+        out[n] = arr[:, i + 1]
+    return out
+
+
+def max_relative_difference(a: dict, b: dict, names=TRACE_PLANT + TRACE_CTRL, floor: float | None = None) -> dict:
+    """Per variable: max |a − b| / max(|a|, |b|, floor) over the common time points.
+
+    ``floor`` (default: 1e-3 of the variable's peak magnitude) keeps the ratio
+    meaningful where a trace crosses zero.
+    """
+    ta, tb = np.asarray(a["t_s"]), np.asarray(b["t_s"])
+    common, ia, ib = np.intersect1d(np.round(ta, 6), np.round(tb, 6), return_indices=True)
+    res = {}
+    for n in names:
+        x, y = np.asarray(a[n])[ia], np.asarray(b[n])[ib]
+        fl = floor if floor is not None else 1e-3 * max(np.max(np.abs(x)), np.max(np.abs(y)), 1e-300)
+        res[n] = float(np.max(np.abs(x - y) / np.maximum(np.maximum(np.abs(x), np.abs(y)), fl)))
+    return res
+
+
+# -- CLI -------------------------------------------------------------------------------------------
+def _cmd_export_ssp(args):
+    from .cli import _scenario_from
+
+    scn = _scenario_from(args)
+    out = Path(args.out)
+    path = export_ssp(scn, out, Path(args.fmu_dir), step_s=args.step)
+    print(f"{scn.controller}: SSP 1.0 package with {len(connections(scn.controller))} connections -> {path}")
+    return 0
+
+
+def add_export_ssp_parser(sub):
+    """Add ``export-ssp`` to the CLI's subparsers (call from orchestrator.cli.make_parser)."""
+    from .cli import _add_scenario_args
+
+    p = sub.add_parser("export-ssp", help="write the closed loop as an SSP 1.0 package (.ssp)")
+    _add_scenario_args(p)
+    p.add_argument("--out", required=True, help="the .ssp file to write")
+    p.add_argument("--step", type=float, help="fixed step of the DefaultExperiment (default: run.output_step_s)")
+    p.set_defaults(fn=_cmd_export_ssp)
+    return p
