@@ -17,6 +17,7 @@ Prints
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -50,18 +51,28 @@ def main(argv=None) -> None:
     tree = ga._base_tree(scn)
     rng = np.random.default_rng(a.seed)
     print(f"scenario: design case, {a.hours:g} h, gravity gradient only; direct path (orchestrator.direct)")
+    print(f"machine: {os.cpu_count()} cores, load average at start {os.getloadavg()[0]:.2f} "
+          "(other jobs inflate the wall times; the CPU times below are less sensitive)")
 
     # 1. one candidate, serial
     ga._warm_up()
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     gen90 = ga.evaluate_candidate({"tree": tree, "genome": THESIS_GENOMES[90]})
-    t_gen90 = time.perf_counter() - t
-    walls = []
+    t_gen90, c_gen90 = time.perf_counter() - t, time.process_time() - c
+    walls, cpus = [], []
     for g in ga.random_population(rng, 3):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         ga.evaluate_candidate({"tree": tree, "genome": g})
         walls.append(time.perf_counter() - t)
-    print(f"1 candidate, serial: gen-90 {t_gen90:.2f} s, random genomes {', '.join(f'{w:.2f}' for w in walls)} s")
+        cpus.append(time.process_time() - c)
+    cpu_per = float(np.mean([c_gen90, *cpus]))
+    print(f"1 candidate, serial: gen-90 {t_gen90:.2f} s wall / {c_gen90:.2f} s CPU; random genomes "
+          f"{', '.join(f'{w:.2f}' for w in walls)} s wall / {', '.join(f'{x:.2f}' for x in cpus)} s CPU")
+    idle_full = (THESIS_POPULATION * THESIS_GENERATIONS) * cpu_per / a.workers
+    print(f"  idle-machine estimate of the full design ({THESIS_POPULATION * THESIS_GENERATIONS} simulations, "
+          f"{cpu_per:.2f} CPU s each, {a.workers} workers): {idle_full / 60:.1f} min "
+          f"(target 20 min: ratio {idle_full / 1200:.2f}); speed-up over the thesis's 55 s/candidate: "
+          f"{THESIS_S_PER_CANDIDATE / (cpu_per / a.workers):.0f}x")
     if a.fmu:
         from orchestrator.fmu_build import DEFAULT_OUT, build_all
         from orchestrator.master import run_closed_loop

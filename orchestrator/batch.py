@@ -45,3 +45,24 @@ def run_batch(jobs, fmu_dir=DEFAULT_OUT, workers: int | None = None, rerun: bool
     log(f"{len(args)} runs in {time.perf_counter() - t0:.1f} s")
     sys.stdout.flush()
     return {label: results[label] for label, _, _ in jobs}
+
+
+def run_campaign(name: str, jobs, scn, out_dir: Path, fmu_dir=DEFAULT_OUT, workers=None, **kwargs):
+    """Build the FMUs if needed, announce and run a named batch of jobs (see run_batch)."""
+    from .fmu_build import build_all
+
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    build_all(fmu_dir, progress=lambda s: None)
+    print(f"{name}: {len(jobs)} co-simulations of {scn['run.hours']} h -> {out_dir}")
+    return run_batch(jobs, fmu_dir, workers=workers, **kwargs)
+
+
+def write_rows_csv(path: Path, rows) -> Path:
+    """Write a list of dicts (same keys) as CSV with a header row."""
+    import csv
+
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return Path(path)

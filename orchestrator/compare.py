@@ -1,11 +1,10 @@
 """`compare`: the thesis's Tables 5.2/5.3, our numbers beside the published ones (make run's job)."""
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
-from .batch import run_batch
-from .fmu_build import DEFAULT_OUT, build_all
+from .batch import run_campaign, write_rows_csv
+from .fmu_build import DEFAULT_OUT
 from .runs import THESIS_RESULTS
 from .trace import read_csv
 
@@ -58,19 +57,14 @@ def compare(scn, out_dir: Path, fmu_dir: Path = DEFAULT_OUT, rerun: bool = True,
     from .plots import plot_overlay
 
     out_dir = Path(out_dir)
-    build_all(fmu_dir, progress=lambda s: None)
     jobs = []
     for aero, case in CASES:
         for c in CONTROLLERS:
             s = scn.with_overrides({"run.controller": c, "disturbances.aero": aero})
             jobs.append(((c, aero), s, out_dir / f"{c}_{'ggaero' if aero else 'gg'}"))
-    print(f"compare: {len(jobs)} co-simulations of {scn['run.hours']} h -> {out_dir}")
-    results = run_batch(jobs, fmu_dir, workers=workers, rerun=rerun)
+    results = run_campaign("compare", jobs, scn, out_dir, fmu_dir, workers, rerun=rerun)
     rows = comparison_rows(results)
-    with open(out_dir / "comparison.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_rows_csv(out_dir / "comparison.csv", rows)
     table = markdown_table(rows, results)
     (out_dir / "comparison.md").write_text(table)
     for aero, case in CASES:

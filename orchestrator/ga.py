@@ -618,6 +618,10 @@ def cmd_tune(args) -> int:
     common = dict(workers=args.workers, dask=args.dask, dask_local=args.dask_local, fmu_dir=Path(args.fmu_dir),
                   best_run=not args.no_best_run, log=log, progress=False if args.quiet else None)
     if args.resume:
+        ignored = [o for o, v in (("--hours", args.hours), ("--scenario", args.scenario), ("--set", args.set),
+                                  ("--seed", args.seed)) if v]
+        if ignored:
+            log(f"note: {', '.join(ignored)} ignored with --resume (the checkpoint's scenario and seed are used)")
         if args.out and Path(args.out) != Path(args.resume):
             raise ValueError("--resume DIR writes into DIR: drop --out or give the same folder")
         tune(Path(args.resume), resume=True, generations=args.generations, **common)

@@ -6,11 +6,10 @@
 """
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
-from .batch import run_batch
-from .fmu_build import DEFAULT_OUT, build_all
+from .batch import run_campaign, write_rows_csv
+from .fmu_build import DEFAULT_OUT
 
 PD_SNAPSHOTS = (  # (section, P, D, t_on, t_off)
     ("5.1.1", 1e-8, 1e-6, 30.0, 10.0),
@@ -41,15 +40,10 @@ def snapshot_jobs(scn, out_dir: Path):
 
 def run_snapshots(scn, out_dir: Path, fmu_dir: Path = DEFAULT_OUT, workers=None):
     out_dir = Path(out_dir)
-    build_all(fmu_dir, progress=lambda s: None)
     jobs = snapshot_jobs(scn, out_dir)
-    print(f"snapshots: {len(jobs)} co-simulations of {scn['run.hours']} h -> {out_dir}")
-    results = run_batch(jobs, fmu_dir, workers=workers)
+    results = run_campaign("snapshots", jobs, scn, out_dir, fmu_dir, workers)
     rows = [{"snapshot": label, "folder": str(out.name), **results[label]} for label, _, out in jobs]
-    with open(out_dir / "snapshots.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_rows_csv(out_dir / "snapshots.csv", rows)
     md = "| snapshot | θ_ave (deg) | ω_ave (rad/s) | t_f (s) | J | folder |\n|---|---|---|---|---|---|\n"
     for r in rows:
         md += (f"| {r['snapshot']} | {r['theta_ave_deg']:.2f} | {r['omega_ave']:.3e} | {r['t_f']:.1f} | "

@@ -7,13 +7,12 @@ Writes study.md / study.csv into the output folder.
 """
 from __future__ import annotations
 
-import csv
 import datetime as dt
 import math
 from pathlib import Path
 
-from .batch import run_batch
-from .fmu_build import DEFAULT_OUT, build_all
+from .batch import run_campaign, write_rows_csv
+from .fmu_build import DEFAULT_OUT
 from .runs import THESIS_RESULTS
 
 PHASE_SHIFTS_MIN = (-20, -10, -5, 0, 5, 10, 20)
@@ -44,15 +43,9 @@ def study_jobs(scn, out_dir: Path):
 
 def run_study(scn, out_dir: Path, fmu_dir: Path = DEFAULT_OUT, workers=None):
     out_dir = Path(out_dir)
-    build_all(fmu_dir, progress=lambda s: None)
     jobs = study_jobs(scn, out_dir)
-    print(f"study: {len(jobs)} co-simulations of {scn['run.hours']} h -> {out_dir}")
-    res = run_batch(jobs, fmu_dir, workers=workers, rerun=False, plots=False)
-    rows = [{"kind": k[0], "a": k[1], "b": k[2], **m} for k, m in res.items()]
-    with open(out_dir / "study.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    res = run_campaign("study", jobs, scn, out_dir, fmu_dir, workers, rerun=False, plots=False)
+    write_rows_csv(out_dir / "study.csv", [{"kind": k[0], "a": k[1], "b": k[2], **m} for k, m in res.items()])
     md = ["## Error-vector sign convention (GG case, Table 5.2)\n",
           "| controller | sign | θ_ave (deg) | ω_ave (rad/s) | t_f (s) | J | J/J_thesis | |log(J/J_thesis)| |",
           "|---|---|---|---|---|---|---|---|"]

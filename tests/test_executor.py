@@ -105,6 +105,7 @@ def test_dask_and_local_executor_choice():
 
 
 def test_dask_local_cluster_map_and_failure(tmp_path):
+    pytest.importorskip("distributed")
     marker = tmp_path / "init.txt"
     with DaskExecutor(local_workers=1, processes=False, threads_per_worker=2, initializer=_init_marker,
                       initargs=(str(marker),)) as ex:

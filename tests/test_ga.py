@@ -173,6 +173,7 @@ def test_small_ga_runs_and_elites_survive(reference_run):
 
 
 def test_same_seed_same_result_on_dask_and_in_process(reference_run, base_scn, tmp_path):
+    pytest.importorskip("distributed")
     _, ref = reference_run
     with DaskExecutor(local_workers=1, processes=False, threads_per_worker=2) as ex:
         res = ga.tune(tmp_path / "dask", SMALL, base_scn, seed=11, executor=ex, best_run=False,

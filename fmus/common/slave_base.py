@@ -271,6 +271,23 @@ class CubeSatSlave(Fmi2Slave):
             if not math.isfinite(v):
                 raise ModelInputError(f"{n}={v!r}: input must be finite")
 
+    # -- lifecycle (the model is built from the parameters at exitInitializationMode) --
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.time = float(start_time)
+
+    def exit_initialization_mode(self):
+        self.guarded(self._initialise)
+
+    def _initialise(self):
+        self.build_model()
+        self.init_values = self.parameter_snapshot()
+        self.log_parameter_summary()
+        self.publish()
+
+    def publish(self):
+        """Copy the model's outputs into the FMU variables (subclasses)."""
+        raise NotImplementedError
+
     # -- error handling -------------------------------------------------------
     def guarded(self, fn, *args):
         """Run fn; on a bad input log it through the FMI logger and signal fmi2Error."""

@@ -93,16 +93,7 @@ class ControllerSlave(CubeSatSlave):
             error_sign=v["error_sign"],
         )
 
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.time = float(start_time)
-
-    def exit_initialization_mode(self):
-        self.guarded(self._initialise)
-
-    def _initialise(self):
-        self.build_model()
-        self.init_values = self.parameter_snapshot()
-        self.log_parameter_summary()
+    def publish(self):
         self._sample()
 
     # -- FMU state ------------------------------------------------------------------

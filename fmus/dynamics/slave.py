@@ -95,16 +95,7 @@ class CubeSatDynamics(CubeSatSlave):
             max_step_s=v["max_step_s"],
         )
 
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.time = float(start_time)
-
-    def exit_initialization_mode(self):
-        self.guarded(self._initialise)
-
-    def _initialise(self):
-        self.build_model()
-        self.init_values = self.parameter_snapshot()
-        self.log_parameter_summary()
+    def publish(self):
         self._publish()
 
     # -- FMU state ------------------------------------------------------------------
