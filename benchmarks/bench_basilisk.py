@@ -95,7 +95,7 @@ def run_basilisk(step_s: float, gravity_gradient: bool = True):
 
 def main() -> None:
     try:
-        import Basilisk  # noqa: F401
+        import Basilisk  # noqa: F401  (availability check)
     except ImportError:
         print("Basilisk (PyPI bsk) is not installed: pip install bsk  — benchmark skipped")
         return

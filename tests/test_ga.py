@@ -183,7 +183,7 @@ def test_same_seed_same_result_on_dask_and_in_process(reference_run, base_scn, t
     res0 = ga.tune(tmp_path / "serial", SMALL, base_scn, seed=11, executor=SerialExecutor(), best_run=False,
                    log=lambda m: None, progress=False)
     assert _strip(res0.history) == _strip(ref.history)
-    other = ga.tune(tmp_path / "seed12", SMALL, base_scn, seed=12, executor=SerialExecutor(), best_run=False,
+    other = ga.tune(tmp_path / "seed12", ga.GAConfig(generations=1, population=6), base_scn, seed=12, executor=SerialExecutor(), best_run=False,
                     log=lambda m: None, progress=False)
     assert other.history[0]["best_genome"] != ref.history[0]["best_genome"]
 

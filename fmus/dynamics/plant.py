@@ -14,11 +14,14 @@ substeps. A communication step dt_s is split into
 equal substeps h = dt_s / n, |ω| the body rate at the start of the step (so n
 is a deterministic function of the state and dt_s). The first bound resolves
 the time variation of the environment (orbit period ~5550 s, gravity gradient
-and field along the orbit), the second the rotation of the N-frame vectors in
-body axes, which is what limits RK4's accuracy here (the torques are tiny, the
-body-frame field and position rotate at |ω|). The quaternion is normalised
-after every substep. The step-halving tests in tests/test_dynamics_plant.py
-fix the defaults.
+and field along the orbit) and the slow change of ω (Euler's equations), the
+second the rotation of the body. Within a substep the attitude is written
+q = q̃ ⊗ exp(ω₀ τ) in a frame co-rotating at the substep's initial rate ω₀ and
+classical RK4 is applied to (q̃, ω) (see ``_rk4``): the rotation at ω₀ is exact,
+so RK4's attitude error scales with |ω̇| rather than |ω|. The quaternion is
+normalised after every substep. The step-halving and conservation tests in
+tests/test_dynamics_plant.py fix the defaults (the torque-free 1e-9 momentum
+test at 60-s steps is the binding one: it needs h ≲ 8.6 s at the design rate).
 
 Orbit and field do not depend on the attitude, so SGP4 and IGRF are evaluated
 for all RK4 nodes t + k·h/2 of a communication step — and, by look-ahead, of
