@@ -8,7 +8,7 @@ runs used (``cpu_s`` column) and the load average before each measurement: on a
 shared machine, a speed-up below 2× with CPU ≈ wall per run means the cores were
 busy with something else, not that the campaign does not scale.
 
-    .venv/bin/python benchmarks/bench_montecarlo.py [--draws 6] [--hours 10] [--controllers pd,lqr,fuzzy]
+    .venv/bin/python benchmarks/bench_montecarlo.py [--draws 20] [--hours 10] [--controllers pd,lqr,fuzzy]
                                                     [--dask-local 2]
 
 Target (issue 7): ≥ 1.8× from 1 to 2 workers on this 2-core machine.
@@ -43,7 +43,7 @@ def _campaign(draws, hours, controllers, **executor):
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("--draws", type=int, default=6)
+    ap.add_argument("--draws", type=int, default=20)
     ap.add_argument("--hours", type=float, default=10.0)
     ap.add_argument("--controllers", default="pd,lqr,fuzzy")
     ap.add_argument("--dask-local", type=int, default=0, help="also time a Dask LocalCluster of N workers")

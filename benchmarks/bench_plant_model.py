@@ -7,6 +7,13 @@ for the current plant and — when git can show it — the fixed-1-s-RK4 plant o
 commit OLD_COMMIT, loaded from git into a throw-away module, with the ratio
 new/old measured in the same command. Also the 10-h attitude difference
 between the two (both converged to ≪ 0.01°).
+
+Then the environment grid (default env_step_s) against exact node evaluation
+(env_step_s = 0, the look-ahead batching of the previous plant) in the same
+command, for the 10-s grid and for the fuzzy duty cycle's step pattern (10-s
+grid + switching instants of a 26 s on / 45 s off cycle, dt changing at almost
+every step), with the process-wide grid cache cold (cleared before the run) and
+warm (a second plant on the same orbit, as for GA candidates).
 """
 from __future__ import annotations
 
@@ -64,6 +71,43 @@ def run(mod, dt_s: float, trace_memory: bool, **overrides):
     return wall, wall / n * 1e6, peak, plant.q_BN
 
 
+def fuzzy_pattern_steps(t_on_s: float = 26.0, t_off_s: float = 45.0, grid_s: float = 10.0) -> list:
+    """Communication steps of the fuzzy closed loop: the 10-s grid merged with the switching instants."""
+    period = t_on_s + t_off_s
+    k = np.arange(int(DURATION_S // period) + 1) * period
+    t = np.unique(np.concatenate([np.arange(0.0, DURATION_S + 1e-9, grid_s), k, k + t_on_s]))
+    t = t[t <= DURATION_S]
+    return np.diff(t).tolist()
+
+
+def run_steps(steps, cold: bool, **overrides):
+    """Wall time of a plant run over the given steps (zero dipole), environment cache cold or warm."""
+    if cold:
+        plant_new.clear_environment_cache()
+    t0 = time.perf_counter()
+    plant = plant_new.CubeSatPlant(plant_new.PlantParameters(**overrides))
+    zero = (0.0, 0.0, 0.0)
+    for dt in steps:
+        plant.do_step(dt, zero)
+        plant.outputs()
+    return time.perf_counter() - t0, plant.q_BN
+
+
+def environment_grid_table(repeat: int = 3) -> None:
+    d = plant_new.PlantParameters()
+    print(f"environment grid (env_step_s={d.env_step_s} s) vs exact nodes (env_step_s=0), 10 h, best of {repeat}:")
+    for label, steps in (("10-s grid", [10.0] * int(DURATION_S / 10.0)),
+                         ("fuzzy pattern", fuzzy_pattern_steps())):
+        exact = min(run_steps(steps, False, env_step_s=0.0)[0] for _ in range(repeat))
+        cold = min(run_steps(steps, True)[0] for _ in range(repeat))
+        warm = min(run_steps(steps, False)[0] for _ in range(repeat))
+        q_e = run_steps(steps, False, env_step_s=0.0)[1]
+        q_g = run_steps(steps, False)[1]
+        print(f"  {label:13s} steps={len(steps):5d}  exact {exact:6.3f} s   grid cold {cold:6.3f} s "
+              f"(×{exact / cold:4.1f})   grid warm {warm:6.3f} s (×{exact / warm:4.1f})   "
+              f"attitude grid vs exact {angle_deg(q_g, q_e):.1e}°")
+
+
 def angle_deg(q1, q2) -> float:
     qe = quaternion.error_quaternion(q1, q2)
     return float(np.degrees(2.0 * np.arcsin(min(1.0, np.linalg.norm(qe[1:])))))
@@ -95,6 +139,7 @@ def main() -> None:
         wall_o, _, _, _ = run(old, 10.0, trace_memory=False, aero=True, solar=True)
         line += f"   (old {wall_o:.3f} s, ratio new/old {wall / wall_o:.3f})"
     print(line)
+    environment_grid_table()
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Command-line interface: ``python -m orchestrator <command>`` (console script ``cubesat-mac``).
 
-Commands: build, run, compare, snapshots, design-lqr, decode-genome.
+Commands: build, run, compare, snapshots, study, tune, montecarlo, export-ssp,
+design-lqr, decode-genome, fmu-docs.
 Bad input exits with status 2 and one readable line on stderr.
 """
 from __future__ import annotations
@@ -161,6 +162,11 @@ def make_parser():
     p.add_argument("genome", help="the 222-digit string, or gen1/gen18/gen36/gen54/gen72/gen90")
     p.add_argument("--json", action="store_true", help="print the JSON description the fuzzy FMU takes")
     p.set_defaults(fn=_cmd_decode_genome)
+    from .ga import add_tune_parser
+    from .montecarlo import add_montecarlo_parser
+
+    add_tune_parser(sub)
+    add_montecarlo_parser(sub)
     return ap
 
 

@@ -221,7 +221,7 @@ def write_plots(out: Path, per: dict, cfg: dict) -> list[Path]:
         ax.set_ylabel("fraction of runs ≤ x")
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right")
+        ax.legend(loc="upper left")
         ax.set_title(f"Monte Carlo, {cfg['runs']} paired draws, {'GG + aero' if cfg['aero'] else 'GG'}")
         fig.tight_layout()
         p = out / name

@@ -261,6 +261,21 @@ def read_results(path) -> list[dict]:
 # --------------------------------------------------------------------------
 # The campaign
 # --------------------------------------------------------------------------
+def software_state() -> dict:
+    """Provenance for campaign.json: the git commit and the modified files of the working tree (best effort)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                              timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=10).stdout.split("\n")
+        return {"git_commit": head or None, "modified": [x[3:] for x in dirty if x.strip()]}
+    except (OSError, subprocess.SubprocessError):
+        return {"git_commit": None, "modified": []}
+
+
 def _config_hash(cfg: dict) -> str:
     return hashlib.sha256(json.dumps(cfg, sort_keys=True).encode()).hexdigest()[:12]
 
@@ -360,7 +375,9 @@ def run_campaign(out_dir, controllers=("pd", "lqr", "fuzzy"), runs: int = 100, s
     scn = validate(cfg["scenario"], cfg.get("scenario_source", "montecarlo"))
     draws = make_draws(cfg["seed"], runs, sampler, scn)
     out.mkdir(parents=True, exist_ok=True)
-    ident = {k: v for k, v in cfg.items() if k not in ("runs", "controllers")}
+    ident = {k: v for k, v in cfg.items() if k not in ("runs", "controllers", "software")}
+    cfg.setdefault("software", []).append({"started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                                           **software_state()})
     tmp = cfg_path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(cfg, indent=1))
     os.replace(tmp, cfg_path)

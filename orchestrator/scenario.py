@@ -107,6 +107,13 @@ def _set_path(tree, key, value):
     node[parts[-1]] = value
 
 
+def _unquote(text: str) -> str:
+    t = text.strip()
+    if len(t) >= 2 and t[0] == t[-1] and t[0] in "\"'":
+        return t[1:-1]
+    return t
+
+
 def parse_value(text: str):
     """Parse the value of a --set key=value with TOML syntax; bare words are strings."""
     try:
@@ -142,9 +149,10 @@ class Scenario:
         tree = copy.deepcopy(self.tree)
         defaults = _flatten(_load_toml(DEFAULT_SCENARIO))
         for key, value in items:
-            if isinstance(value, str) and not isinstance(overrides, dict):
-                value = parse_value(value)
             full = resolve_key(key, defaults, self.flat.get("run.controller", "pd"))
+            if isinstance(value, str) and not isinstance(overrides, dict):
+                # a string-valued key takes the text as it is (a genome of digits stays a string)
+                value = _unquote(value) if isinstance(defaults[full], str) else parse_value(value)
             value = _check_type(full, value, defaults[full])
             _set_path(tree, full, value)
         return validate(tree, self.source)

@@ -70,3 +70,16 @@ def test_field_magnitude_along_default_orbit():
     assert 18e-6 < b.min() < 20.5e-6 and 45e-6 < b.max() < 60e-6
     # the rotation to TEME preserves |B|
     assert np.allclose(b, np.linalg.norm(igrf.field_ecef_T(env["r_E_m"], 2013.137), axis=1), rtol=1e-6)
+
+
+def test_per_point_dates_match_scalar_dates():
+    """Per-point dates (one table interval, several intervals) equal point-by-point scalar-date evaluation."""
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(60, 3))
+    x *= (6.8e6 / np.linalg.norm(x, axis=1))[:, None]
+    for years in (rng.uniform(2011.0, 2014.9, 60), rng.uniform(2008.0, 2022.0, 60)):
+        batch = igrf.field_ecef_T(x, years)
+        single = np.array([igrf.field_ecef_T(x[i:i + 1], years[i])[0] for i in range(60)])
+        assert np.allclose(batch, single, rtol=1e-13, atol=1e-22)
+        g, h = igrf.coefficients_at(years)
+        assert g.shape == (60, igrf.NMAX + 1, igrf.NMAX + 1)

@@ -9,7 +9,9 @@ from fmus.common import quaternion
 from fmus.dynamics import torques
 from fmus.dynamics.constants import MU_E_M3PS2
 from fmus.dynamics.plant import (CubeSatPlant, PlantParameters, Q_D_DESIGN, Q_ERR0_DESIGN,
-                                 DEFAULT_MAX_ANGLE_RAD, DEFAULT_MAX_STEP_S)
+                                 DEFAULT_ENV_STEP_S, DEFAULT_MAX_ANGLE_RAD, DEFAULT_MAX_STEP_S, ENV_GRID_CHUNK,
+                                 clear_environment_cache, _lagrange_weights)
+from fmus.dynamics.plant import _B, _R, _KGG, _VREL, _SUN, _LIT, _V, _RE
 
 I = np.array((8.817e-4, 9.804e-4, 1.035e-3))
 
@@ -150,8 +152,9 @@ def test_outputs_consistent_with_state():
 
 
 def test_lookahead_matches_plain_evaluation():
-    a = CubeSatPlant(PlantParameters(aero=True))
-    b = CubeSatPlant(PlantParameters(aero=True, env_lookahead_steps=1))
+    """Exact node evaluation (env_step_s = 0): the look-ahead cache changes nothing."""
+    a = CubeSatPlant(PlantParameters(aero=True, env_step_s=0.0))
+    b = CubeSatPlant(PlantParameters(aero=True, env_step_s=0.0, env_lookahead_steps=1))
     for k in range(150):
         dt = 10.0 if k % 37 else 3.0                     # changing dt forces cache misses
         a.do_step(dt, (0.01, 0.0, -0.02))
@@ -160,9 +163,13 @@ def test_lookahead_matches_plain_evaluation():
     assert np.allclose(a.outputs()["b_B_T"], b.outputs()["b_B_T"], rtol=1e-13, atol=0)
 
 
-def test_get_set_state_bit_identical_continuation():
-    plant = CubeSatPlant(PlantParameters(aero=True, solar=True))
-    for _ in range(20):
+@pytest.mark.parametrize("env_step_s", [DEFAULT_ENV_STEP_S, 0.0])
+def test_get_set_state_bit_identical_continuation(env_step_s):
+    """Continuation after set_state is bit-identical, in this plant and in a fresh one, also
+    when the environment grid is recomputed (process cache cleared) and steps cross chunks."""
+    params = PlantParameters(aero=True, solar=True, env_step_s=env_step_s)
+    plant = CubeSatPlant(params)
+    for _ in range(250):                                  # 2500 s: near the end of grid chunk 0
         plant.do_step(10.0, (0.01, 0.02, -0.03))
     snap = plant.get_state()
     out0 = plant.outputs()
@@ -170,18 +177,114 @@ def test_get_set_state_bit_identical_continuation():
     def trajectory(p):
         rows = []
         for k in range(40):
-            p.do_step(10.0 if k % 2 else 1.0, (0.03 * math.sin(k), -0.02, 0.01))
+            p.do_step(10.0 if k % 2 else 1.0 + 0.37 * (k % 3), (0.03 * math.sin(k), -0.02, 0.01))
             o = p.outputs()
-            rows.append(np.concatenate([o["q_BN"], o["omega_BN_B"], o["b_B_T"], o["tau_gg_B"], [p.t_s]]))
+            rows.append(np.concatenate([o["q_BN"], o["omega_BN_B"], o["b_B_T"], o["tau_gg_B"],
+                                        o["tau_srp_B"], o["r_N_m"], [o["alt_m"], p.t_s]]))
         return np.array(rows)
     first = trajectory(plant)
+    assert plant.t_s > ENV_GRID_CHUNK * DEFAULT_ENV_STEP_S         # crossed into chunk 1
     plant.set_state(snap)
     assert all(np.array_equal(out0[k], v) for k, v in plant.outputs().items())
     again = trajectory(plant)
     assert np.array_equal(first, again)
-    other = CubeSatPlant(PlantParameters(aero=True, solar=True))
+    clear_environment_cache()
+    other = CubeSatPlant(params)
     other.set_state(snap)
     assert np.array_equal(first, trajectory(other))
+    clear_environment_cache()
+    other = CubeSatPlant(params)
+    other.set_state({k: v for k, v in snap.items() if k not in ("env_now", "env_cache")})
+    assert np.array_equal(first, trajectory(other))
+
+
+# ---------------------------------------------------------------- environment grid
+def test_lagrange_weights():
+    assert _lagrange_weights(0.0) == (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)        # grid values exactly
+    rng = np.random.default_rng(11)
+    for s in rng.uniform(0.0, 1.0, 20):
+        w = np.array(_lagrange_weights(s))
+        assert w.sum() == pytest.approx(1.0, abs=1e-15)
+        for p in range(6):                                                 # exact for quintics
+            assert w @ (np.arange(-2, 4) ** p) == pytest.approx(s ** p, abs=1e-13)
+
+
+def test_environment_grid_interpolation_error_10h():
+    """Interpolated environment vs direct SGP4/IGRF evaluation at random off-grid times, 10 h.
+
+    Measured at the default env_step_s = 10 s (20 000 times, module report): |Δb| 1.8e-15 T,
+    |Δr| 6.8e-6 m, |Δv| 7.7e-9 m/s (the r, v figures are SGP4's own round-off: they do
+    not shrink with Δ), |Δr_E| 1.2e-4 m (the GMST round-off of the exact path), k_gg 6e-14
+    relative, Sun direction 5e-14, shadow flag identical. Bounds below: ×5–×20 margin.
+    """
+    plant = CubeSatPlant(PlantParameters(aero=True, solar=True))
+    t = np.sort(np.random.default_rng(7).uniform(0.0, 36000.0, 4000))
+    exact = np.array(plant._environment(t)["rows"])
+    interp = np.array(plant._grid_rows(t.tolist()))
+
+    def err(i, n=3):
+        return np.max(np.linalg.norm(interp[:, i:i + n] - exact[:, i:i + n], axis=1))
+    assert err(_B) < 2e-14                                 # T (|B| ≥ 19 µT)
+    assert err(_R) < 1e-4                                  # m
+    assert err(_V) < 1e-7 and err(_VREL) < 1e-7            # m/s
+    assert err(_RE) < 1e-3                                 # m
+    assert np.max(np.abs(interp[:, _KGG] / exact[:, _KGG] - 1.0)) < 1e-12
+    assert err(_SUN) < 1e-12
+    assert np.array_equal(interp[:, _LIT], exact[:, _LIT])
+    # at grid times the rows are the exact values
+    tg = np.arange(0.0, 3000.0, DEFAULT_ENV_STEP_S)
+    g = np.array(plant._grid_rows(tg.tolist()))
+    e = np.array(plant._environment(tg)["rows"])
+    assert np.allclose(g, e, rtol=1e-13, atol=1e-300)
+
+
+def test_environment_rows_independent_of_step_pattern():
+    """A node's environment depends on its time only: two step patterns meeting at the same
+    times have bit-identical rows there (this is what makes arbitrary fuzzy switching
+    instants cheap: no per-pattern re-evaluation)."""
+    a = CubeSatPlant(PlantParameters(aero=True))
+    b = CubeSatPlant(PlantParameters(aero=True))
+    rng = np.random.default_rng(2)
+    for k in range(300):
+        a.do_step(10.0, (0.0, 0.0, 0.0))
+        t_end = 10.0 * (k + 1)
+        cut = 10.0 * k + float(rng.uniform(0.5, 9.5))
+        b.do_step(cut - b.t_s, (0.0, 0.0, 0.0))
+        b.do_step(t_end - b.t_s, (0.0, 0.0, 0.0))
+        if b.t_s == a.t_s:
+            assert a._now == b._now
+    assert a.t_s == b.t_s
+
+
+@pytest.mark.parametrize("spun_up", [False, True])
+def test_environment_grid_matches_exact_nodes(spun_up):
+    """The trajectory with the interpolated environment equals exact node evaluation (env_step_s = 0)
+    to far below the integrator error (0.01° criterion of the halving test): irregular fuzzy-like
+    steps with a held-dipole PD law (design case) or a tumbling body, GG + aero + SRP, steps that
+    cross grid chunks and a 3000-s step longer than a chunk (zero dipole)."""
+    kw = {"omega0_BN_B_radps": SPUN_UP_RADPS} if spun_up else {}
+    a = CubeSatPlant(PlantParameters(aero=True, solar=True, **kw))
+    b = CubeSatPlant(PlantParameters(aero=True, solar=True, env_step_s=0.0, **kw))
+    rng = np.random.default_rng(4)
+    worst = worst_b = worst_r = 0.0
+    for k in range(600):
+        dt = 3000.0 if k == 300 else float(rng.choice([10.0, rng.uniform(0.1, 10.0), 26.0, 45.0]))
+        o = a.outputs()
+        if spun_up or k == 300:
+            m = np.zeros(3)
+        else:
+            qe = quaternion.error_quaternion(Q_D_DESIGN, o["q_BN"])
+            tau = -(1e-5 * I * qe[1:] * np.sign(qe[0]) + 8e-3 * I * o["omega_BN_B"])
+            m = np.cross(o["b_B_T"], tau) / (o["b_B_T"] @ o["b_B_T"])
+        a.do_step(dt, m)
+        b.do_step(dt, m)
+        worst = max(worst, float(_angle_deg(a.q_BN, b.q_BN)))
+        oa, ob = a.outputs(), b.outputs()
+        worst_b = max(worst_b, np.max(np.abs(oa["b_B_T"] - ob["b_B_T"])))
+        worst_r = max(worst_r, np.max(np.abs(oa["r_N_m"] - ob["r_N_m"])))
+    assert a.t_s == b.t_s and a.t_s > 3 * ENV_GRID_CHUNK * DEFAULT_ENV_STEP_S
+    assert worst < 1e-5                                   # deg (measured 2.9e-7 design case, 4e-10 tumbling)
+    assert worst_b < 1e-11 and worst_r < 1e-4             # T (incl. the attitude difference; 1.8e-13), m (4.6e-6)
 
 
 @pytest.mark.parametrize("field,value", [
@@ -206,6 +309,11 @@ def test_get_set_state_bit_identical_continuation():
     ("max_angle_rad", "big"),
     ("gravity_gradient", "yes"),
     ("env_lookahead_steps", 0),
+    ("env_step_s", -1.0),
+    ("env_step_s", float("nan")),
+    ("env_step_s", float("inf")),
+    ("env_step_s", 61.0),
+    ("env_step_s", "ten"),
     ("tle_line1", "1 38852U garbage"),
     ("tle_line2", "2 38852  51.6410 325.7682 0013500 294.8127  65.1873 15.58000000 21508"),
     ("start_epoch", "2013-02-30T00:00:00Z"),
@@ -252,14 +360,18 @@ def test_non_finite_step_raises_and_keeps_state():
     assert np.all(np.isfinite(plant.q_BN))
 
 
-def test_orbit_failure_inside_step_keeps_state(monkeypatch):
-    plant = CubeSatPlant()
+@pytest.mark.parametrize("env_step_s,dt", [(0.0, 1.0), (DEFAULT_ENV_STEP_S, 3000.0)])
+def test_orbit_failure_inside_step_keeps_state(monkeypatch, env_step_s, dt):
+    """SGP4 failing inside a step raises naming the time (with the grid: in a chunk not yet evaluated,
+    where the failed chunk falls back to exact evaluation of the step's nodes) and keeps the state."""
+    clear_environment_cache()
+    plant = CubeSatPlant(PlantParameters(env_step_s=env_step_s))
     before = plant.get_state()
     def boom(t):
         raise ValueError("t_s=1.0: SGP4 error 6 (the satellite has decayed)")
     monkeypatch.setattr(plant.orbit, "state", boom)
     with pytest.raises(ValueError, match="^t_s="):
-        plant.do_step(1.0, (0, 0, 0))
+        plant.do_step(dt, (0, 0, 0))
     assert plant.t_s == before["t_s"] and np.array_equal(plant.q_BN, before["q_BN"])
 
 

@@ -195,7 +195,7 @@ def test_refuses_to_overwrite_a_campaign(reference_run, base_scn):
 
 
 def test_resume_after_kill_gives_the_uninterrupted_result(tmp_path, base_scn):
-    gens, hours = 5, 0.3
+    gens, hours = 4, 1.0  # long enough generations that the kill lands mid-run
     cfg = ga.GAConfig(generations=gens, population=6)
     args = ["--generations", str(gens), "--population", "6", "--hours", str(hours), "--seed", "5",
             "--workers", "2", "--no-best-run", "--quiet"]

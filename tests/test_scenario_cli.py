@@ -80,3 +80,11 @@ def test_decode_genome_prints_appendix_b_gains():
     assert "t_on = 26 s" in p.stdout and "t_off = 45 s" in p.stdout and "c_D,w = 4.7e+6" in p.stdout
     p = _cli("decode-genome", "0123")
     assert p.returncode == 2 and "222" in p.stderr
+
+
+def test_string_keys_keep_digits_as_text():
+    g = "1" + "0" * 221
+    s = load_scenario(controller="fuzzy", overrides=[f"genome={g}"])
+    assert s["controller.fuzzy.genome"] == g
+    s = load_scenario(controller="fuzzy", overrides=[f"genome='{g}'"])
+    assert s["controller.fuzzy.genome"] == g

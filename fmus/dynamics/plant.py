@@ -23,12 +23,41 @@ normalised after every substep. The step-halving and conservation tests in
 tests/test_dynamics_plant.py fix the defaults (the torque-free 1e-9 momentum
 test at 60-s steps is the binding one: it needs h ≲ 8.6 s at the design rate).
 
-Orbit and field do not depend on the attitude, so SGP4 and IGRF are evaluated
-for all RK4 nodes t + k·h/2 of a communication step — and, by look-ahead, of
-the following steps of the same dt and n — in one vectorised call (IGRF is the
-dominant cost, ~9 µs per point). Inside the stages only the rotation of those
-N-frame vectors into B depends on the state; the stages are plain-float Python
-(NumPy's per-call overhead on 3-vectors would cost more than the arithmetic).
+Environment. Orbit, field and Sun do not depend on the attitude. They are
+evaluated exactly (SGP4 + IGRF + low-precision Sun) on a fixed uniform time grid
+t_k = k·Δ, Δ = ``env_step_s`` (default 10 s), in chunks of ENV_GRID_CHUNK = 256
+intervals (one vectorised call of 261 points, ~3.5–5 µs per point), and
+interpolated at any RK4 node by 6-point Lagrange interpolation (points k−2 … k+3
+around [t_k, t_k+1), quintic, error ∝ Δ⁶): b_N, r_N, v_N, the velocity relative
+to the co-rotating atmosphere, r_E and the Sun position; k_gg = 3μ/|r|⁵, the Sun
+direction and the cylindrical shadow are computed from the interpolated r_N and
+Sun position at the node. So the cost no longer depends on the step pattern
+(the fuzzy duty cycle's switching instants make dt change at almost every
+communication step), a node's environment is a function of its time alone (not
+of the steps or of the other nodes evaluated with it), and at grid times it is
+the exact grid value. Chunks are a pure function of (TLE, epoch, Δ, chunk index)
+and are shared by all plants of a process (LRU of ENV_GRID_CACHE_CHUNKS chunks):
+the GA's thousands of candidates on one orbit evaluate the environment once. The
+grid is not part of get_state(): recomputing it gives the same bits.
+
+Interpolation error against direct evaluation at 20 000 random off-grid times
+along the default orbit over 10 h (tests/test_dynamics_plant.py asserts ×5–×20
+above the Δ = 10 s figures):
+
+    Δ (s)   |Δb| (T)   |Δr| (m)   |Δv| (m/s)  k_gg (rel)
+    10      1.8e-15    6.8e-6     7.7e-9      6e-14
+    20      1.1e-13    6.6e-6     8.0e-9      4e-12
+    30      1.3e-12    5.6e-5     7.4e-8      4e-11
+    60      7.9e-11    3.6e-3     4.7e-6      3e-9
+
+At Δ ≤ 20 s the r, v figures are SGP4's own round-off (they do not shrink with
+Δ); r_E carries the exact path's GMST round-off, ~1.2e-4 m; the Sun direction
+agrees to 5e-14 and the shadow flag is identical. env_step_s = 0 evaluates every
+node exactly (batched over the nodes of up to env_lookahead_steps future steps of
+the same dt); a grid chunk that SGP4 cannot evaluate (decay) falls back to it,
+so errors name the times actually requested. Inside the stages only the rotation
+of the N-frame vectors into B depends on the state; the stages are plain-float
+Python (NumPy's per-call overhead on 3-vectors would cost more than the arithmetic).
 
 The commanded dipole is clipped per axis at ±m_max and held constant over the
 communication step (zero-order hold, §4.3.2).
@@ -39,6 +68,8 @@ B = body principal axes; ``dcm_BN`` maps N components to B (eq 2.7).
 from __future__ import annotations
 
 import math
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -71,8 +102,19 @@ DEFAULT_MAX_ANGLE_RAD = 0.05
 #: runaway rate making a step unboundedly slow).
 MAX_SUBSTEPS_PER_STEP = 10_000_000
 
-#: Look-ahead of the environment cache: at a cache miss, SGP4/IGRF are evaluated
-#: for the nodes of up to this many future steps of the same dt in one call.
+#: Default spacing Δ (s) of the uniform time grid t_k = k·Δ on which the environment
+#: (orbit, field, Sun) is evaluated exactly and from which it is interpolated
+#: (6-point Lagrange) at the RK4 nodes; 0 = exact evaluation at every node.
+DEFAULT_ENV_STEP_S = 10.0
+#: Largest accepted env_step_s (s): the interpolation error grows as Δ⁶
+#: (measured |Δb| ≈ 1.3e-12 T at 30 s, ~8e-11 T expected at 60 s).
+MAX_ENV_STEP_S = 60.0
+#: Grid intervals per environment chunk (one SGP4 + IGRF call of CHUNK + 5 points).
+ENV_GRID_CHUNK = 256
+#: Chunks kept by the process-wide grid cache (LRU; 42 KiB each, ≈ 5 MiB, ~91 h of one orbit).
+ENV_GRID_CACHE_CHUNKS = 128
+#: Look-ahead of the exact-evaluation cache (env_step_s = 0 only): at a cache miss,
+#: SGP4/IGRF are evaluated for the nodes of up to this many future steps of the same dt in one call.
 DEFAULT_ENV_LOOKAHEAD_STEPS = 64
 #: Point budget of one look-ahead evaluation (the per-point cost is flat above ~128).
 _LOOKAHEAD_POINTS = 256
@@ -148,7 +190,8 @@ class PlantParameters:
     m_max_Am2: float = 0.04                                    # per-axis dipole limit (ArduSat)
     max_step_s: float = DEFAULT_MAX_STEP_S                     # RK4 substep limit (s)
     max_angle_rad: float = DEFAULT_MAX_ANGLE_RAD               # RK4 rotation per substep limit
-    env_lookahead_steps: int = DEFAULT_ENV_LOOKAHEAD_STEPS     # speed only; 1 = no look-ahead
+    env_step_s: float = DEFAULT_ENV_STEP_S                     # environment grid Δ (s); 0 = exact at nodes
+    env_lookahead_steps: int = DEFAULT_ENV_LOOKAHEAD_STEPS     # env_step_s = 0 only, speed; 1 = none
 
     def validate(self) -> None:
         """Raise ValueError("<field>=<value>: <reason>") for any invalid parameter."""
@@ -178,6 +221,10 @@ class PlantParameters:
         _scalar("m_max_Am2", self.m_max_Am2, nonneg=True)
         _scalar("max_step_s", self.max_step_s, positive=True)
         _scalar("max_angle_rad", self.max_angle_rad, positive=True)
+        es = _scalar("env_step_s", self.env_step_s, nonneg=True)
+        if es > MAX_ENV_STEP_S:
+            raise ValueError(f"env_step_s={self.env_step_s!r}: must be ≤ {MAX_ENV_STEP_S} s (the "
+                             f"interpolation error grows as env_step_s⁶), or 0 for exact evaluation")
         la = self.env_lookahead_steps
         if isinstance(la, bool) or not isinstance(la, (int, np.integer)) or la < 1:
             raise ValueError(f"env_lookahead_steps={la!r}: must be an integer ≥ 1")
@@ -189,6 +236,41 @@ class PlantParameters:
 # Layout of one environment node row (a list of floats, N-frame unless noted):
 # b_N (T), r_N (m), k_gg = 3 μ_E / |r|^5, v_rel_N (m/s), sun unit vector, lit, v_N (m/s), r_E (m).
 _B, _R, _KGG, _VREL, _SUN, _LIT, _V, _RE = 0, 3, 6, 7, 10, 13, 14, 17
+_NCOL = 20
+_ZERO4 = (0.0, 0.0, 0.0, 0.0)
+# The environment grid stores rows in the same layout, except that _SUN holds the
+# geocentric Sun position (m) and _KGG, _LIT are unused (they are derived after
+# interpolation: k_gg from the interpolated r_N, the Sun direction and the shadow
+# from the interpolated r_N and Sun position).
+
+#: 6-point Lagrange interpolation on t ∈ [t_k, t_k+1): grid points k−2 … k+3, s = t/Δ − k.
+_LAG_OFFSETS = np.arange(-2, 4)
+
+
+def _lagrange_weights(s: float) -> tuple:
+    """Weights of the grid points k−2 … k+3 at s ∈ [0, 1): w_i = Π_{j≠i} (s − o_j)/(o_i − o_j).
+
+    Plain-float products (a time's weights do not depend on which other times are
+    evaluated with it); exactly (0, 0, 1, 0, 0, 0) at s = 0, so grid times get the
+    grid values themselves.
+    """
+    a, b, d, e, f = s + 2.0, s + 1.0, s - 1.0, s - 2.0, s - 3.0
+    ab, cd, ef = a * b, s * d, e * f
+    return (b * cd * ef / -120.0, a * cd * ef / 24.0, ab * d * ef / -12.0,
+            ab * s * ef / 12.0, ab * cd * f / -24.0, ab * cd * e / 120.0)
+
+
+#: Process-wide LRU cache of environment grid chunks, keyed by (TLE, epoch, Δ, chunk size, chunk
+#: index). A chunk is a pure function of its key (always the same points in one call), so sharing
+#: it between plants (e.g. the thousands of GA candidates on one orbit) changes no result.
+_GRID_CACHE: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
+_GRID_LOCK = threading.Lock()
+
+
+def clear_environment_cache() -> None:
+    """Empty the process-wide environment grid cache (tests; results do not depend on it)."""
+    with _GRID_LOCK:
+        _GRID_CACHE.clear()
 
 
 def _make_deriv(inertia, gg, aero, solar, rho, cd, area, cp):
@@ -275,12 +357,15 @@ class CubeSatPlant:
         self._jd0, self._fr0 = self.orbit.jd0, self.orbit.fr0
         self._t0_dt = self.orbit.start_dt
         self._lookahead = int(params.env_lookahead_steps)
+        self._env_step = float(params.env_step_s)
+        self._grid_key = (params.tle_line1, params.tle_line2, params.start_epoch, self._env_step, ENV_GRID_CHUNK)
+        self._chunks: dict = {}          # chunk index → grid rows; a view of _GRID_CACHE, not state
         # state: plain floats (q normalised, ω) and the environment row at t
         self._t = 0.0
         self._q = tuple(float(c) for c in quaternion.normalize(_vec("q0_BN", params.q0_BN, 4)))
         self._w = _vec("omega0_BN_B_radps", params.omega0_BN_B_radps, 3)
         self._m = (0.0, 0.0, 0.0)
-        self._now = self._environment(np.array([0.0]))["rows"][0]
+        self._now = self._rows_at([0.0])[0]
         # (t0_s, dt_s, n) → environment rows at the 2n+1 RK4 nodes of that step. Rows
         # are never mutated, so states share them (shallow copy of the dict).
         self._env_cache: dict = {}
@@ -316,17 +401,13 @@ class CubeSatPlant:
         w = _vec("omega_BN_B", state["omega_BN_B"], 3)
         m = _vec("m_held_B_Am2", state["m_held_B_Am2"], 3)
         now = state.get("env_now")
-        now = list(now) if now is not None else self._environment(np.array([t]))["rows"][0]
+        now = list(now) if now is not None else self._rows_at([t])[0]
         self._t, self._q, self._w, self._m, self._now = t, q, w, m, now
         self._env_cache = dict(state.get("env_cache", {}))
 
     # ------------------------------------------------------------ environment
-    def _environment(self, t_s: np.ndarray) -> dict:
-        """Attitude-independent quantities at times t_s (N,): orbit, field, Sun (N-frame).
-
-        Arrays keyed by name, plus ``rows``: one list of floats per time in the
-        layout of the _B … _RE offsets above, for the plain-float stages.
-        """
+    def _orbit_field(self, t_s: np.ndarray):
+        """Exact r_N, v_N, v_rel_N, r_E, b_N (each (N, 3)) and the day fraction at times t_s (N,)."""
         fr = self._fr0 + t_s / DAY_S
         gmst = gmst_rad(np.full(t_s.shape, self._jd0), fr)
         r_N, v_N = self.orbit.state(t_s)
@@ -337,6 +418,15 @@ class CubeSatPlant:
         v_rel_N = v_N.copy()
         v_rel_N[:, 0] += OMEGA_E_RADPS * r_N[:, 1]
         v_rel_N[:, 1] -= OMEGA_E_RADPS * r_N[:, 0]
+        return r_N, v_N, v_rel_N, r_E, b_N, fr
+
+    def _environment(self, t_s: np.ndarray) -> dict:
+        """Attitude-independent quantities at times t_s (N,), evaluated exactly: orbit, field, Sun (N-frame).
+
+        Arrays keyed by name, plus ``rows``: one list of floats per time in the
+        layout of the _B … _RE offsets above, for the plain-float stages.
+        """
+        r_N, v_N, v_rel_N, r_E, b_N, fr = self._orbit_field(t_s)
         r2 = np.einsum("ij,ij->i", r_N, r_N)
         k_gg = 3.0 * MU_E_M3PS2 / (r2 * r2 * np.sqrt(r2))
         env = {"t_s": t_s, "r_N_m": r_N, "v_N_mps": v_N, "v_rel_N_mps": v_rel_N,
@@ -351,6 +441,107 @@ class CubeSatPlant:
         env["rows"] = np.concatenate([b_N, r_N, k_gg[:, None], v_rel_N, env["sun_N_unit"],
                                       env["lit"][:, None], v_N, r_E], axis=1).tolist()
         return env
+
+    # ------------------------------------------------------- environment grid
+    def _grid_chunk(self, j: int) -> np.ndarray:
+        """Grid rows (ENV_GRID_CHUNK + 5, 20) at t_k = k·Δ, k = j·C − 2 … (j+1)·C + 2 (C = ENV_GRID_CHUNK).
+
+        They serve the intervals [t_k, t_k+1) with k in [j·C, (j+1)·C), 6-point stencils
+        included. Evaluated exactly in one SGP4 + IGRF call, always for the same points,
+        and cached process-wide (pure function of the key). Raises ValueError if SGP4 fails.
+        """
+        ch = self._chunks.get(j)
+        if ch is not None:
+            return ch
+        key = self._grid_key + (j,)
+        with _GRID_LOCK:
+            ch = _GRID_CACHE.get(key)
+            if ch is not None:
+                _GRID_CACHE.move_to_end(key)
+        if ch is None:
+            c = ENV_GRID_CHUNK
+            t = np.arange(j * c - 2, (j + 1) * c + 3, dtype=float) * self._env_step
+            r_N, v_N, v_rel_N, r_E, b_N, fr = self._orbit_field(t)
+            ch = np.zeros((t.shape[0], _NCOL))
+            ch[:, _B:_B + 3] = b_N
+            ch[:, _R:_R + 3] = r_N
+            ch[:, _VREL:_VREL + 3] = v_rel_N
+            ch[:, _SUN:_SUN + 3] = torques.sun_position_N_m(np.full(t.shape, self._jd0), fr)
+            ch[:, _V:_V + 3] = v_N
+            ch[:, _RE:_RE + 3] = r_E
+            ch.flags.writeable = False
+            with _GRID_LOCK:
+                _GRID_CACHE[key] = ch
+                while len(_GRID_CACHE) > ENV_GRID_CACHE_CHUNKS:
+                    _GRID_CACHE.popitem(last=False)
+        if len(self._chunks) >= 4:
+            self._chunks.clear()
+        self._chunks[j] = ch
+        return ch
+
+    def _grid_rows(self, t_s) -> list:
+        """Environment rows at sorted times t_s (sequence of floats), interpolated from the grid.
+
+        6-point Lagrange interpolation of b_N, r_N, v_N, v_rel_N (linear in r, v), r_E
+        and the Sun position; k_gg, the Sun direction and the shadow are derived from
+        the interpolated r_N and Sun position. A row depends only on its time (and the
+        orbit and Δ), not on the step pattern nor on the other times of the call; at
+        grid times (s = 0) it is the grid value itself.
+        """
+        step = self._env_step
+        floor = math.floor
+        ks, ws = [], []
+        for t in t_s:
+            x = t / step
+            k = floor(x)
+            ks.append(k)
+            ws.append(_lagrange_weights(x - k))
+        c = ENV_GRID_CHUNK
+        j0, j1 = ks[0] // c, ks[-1] // c
+        k = np.array(ks)
+        w = np.array(ws)
+        if j0 == j1:
+            g = self._grid_chunk(j0).take((k - (j0 * c - 2))[:, None] + _LAG_OFFSETS, axis=0)
+        else:
+            j = k // c
+            g = np.empty((k.shape[0], 6, _NCOL))
+            for jj in range(j0, j1 + 1):
+                sel = j == jj
+                if sel.any():
+                    g[sel] = self._grid_chunk(jj).take((k[sel] - (jj * c - 2))[:, None] + _LAG_OFFSETS, axis=0)
+        v = np.einsum("ij,ijc->ic", w, g)
+        if self._solar:
+            r = v[:, _R:_R + 3]
+            sun = v[:, _SUN:_SUN + 3]
+            lit = torques.sunlit_fraction(r, sun)
+            d = sun - r
+            v[:, _SUN:_SUN + 3] = d / np.linalg.norm(d, axis=1, keepdims=True)
+            v[:, _LIT] = lit
+            rows = v.tolist()
+        else:
+            rows = v.tolist()
+            for row in rows:
+                row[_SUN:_LIT + 1] = _ZERO4
+        k3, sqrt = 3.0 * MU_E_M3PS2, math.sqrt
+        for row in rows:                    # k_gg = 3 μ_E / |r|^5 of the interpolated r_N
+            x, y, z = row[_R], row[_R + 1], row[_R + 2]
+            r2 = x * x + y * y + z * z
+            row[_KGG] = k3 / (r2 * r2 * sqrt(r2))
+        return rows
+
+    def _rows_at(self, t_s) -> list:
+        """Environment rows at sorted times t_s (sequence of floats): from the grid, or exact if env_step_s = 0.
+
+        If a grid chunk cannot be evaluated (SGP4 failure somewhere in it, possibly after
+        the requested times), the rows are evaluated exactly, so that errors are raised
+        for the times actually requested.
+        """
+        if self._env_step > 0.0:
+            try:
+                return self._grid_rows(t_s)
+            except ValueError:
+                pass
+        return self._environment(np.asarray(t_s, dtype=float))["rows"]
 
     @staticmethod
     def _step_nodes(t0: float, dt: float, n: int) -> np.ndarray:
@@ -470,7 +661,14 @@ class CubeSatPlant:
         n = self._substeps(dt)
         h = dt / n
         t0 = self._t
-        rows = self._step_environment(t0, dt, n)
+        if self._env_step > 0.0:
+            # the start node is the current row (a deterministic function of t0 either way)
+            hh = 0.5 * (dt / n)
+            nodes = [t0 + i * hh for i in range(1, 2 * n)]
+            nodes.append(t0 + dt)
+            rows = [self._now] + self._rows_at(nodes)
+        else:
+            rows = self._step_environment(t0, dt, n)
         try:
             q, w = self._rk4(rows, m, n, h, t0, dt)
         except (OverflowError, ZeroDivisionError):

@@ -1,7 +1,8 @@
 """Spacecraft-and-environment dynamics FMU. Thin wrapper around plant.py (no physics here).
 
 FMU state: the plant's ``get_state()`` (integrator state, held dipole,
-environment row and look-ahead cache) plus every variable value (CubeSatSlave).
+environment row; the environment grid is recomputed deterministically) plus
+every variable value (CubeSatSlave).
 Logging: a parameter summary at initialisation (``logInit``, debug) and one
 warning the first time a commanded dipole exceeds m_max_Am2 (it is clipped).
 """
@@ -74,6 +75,11 @@ class CubeSatDynamics(CubeSatSlave):
                         d.cp_offset_B_m)
         self.add_real("m_max_Am2", "A.m2", "magnetorquer limit per axis", _PAR, d.m_max_Am2)
         self.add_real("max_step_s", "s", "largest internal RK4 step", _PAR, d.max_step_s)
+        self.add_real("max_angle_rad", "rad", "largest body rotation per internal RK4 step, norm(omega)*h", _PAR,
+                      d.max_angle_rad)
+        self.add_real("env_step_s", "s", "spacing of the time grid on which orbit, field and Sun are evaluated "
+                      "and interpolated (6-point Lagrange) at the RK4 nodes; 0 = exact at every node", _PAR,
+                      d.env_step_s)
 
     def parameters(self) -> PlantParameters:
         v = self.values
@@ -93,6 +99,8 @@ class CubeSatDynamics(CubeSatSlave):
             cp_offset_B_m=tuple(self.vector("cp_offset_B", 3)),
             m_max_Am2=v["m_max_Am2"],
             max_step_s=v["max_step_s"],
+            max_angle_rad=v["max_angle_rad"],
+            env_step_s=v["env_step_s"],
         )
 
     def publish(self):
