@@ -34,7 +34,9 @@ def plant_from_parameters(p: dict) -> CubeSatPlant:
         start_epoch=p["start_epoch"], gravity_gradient=bool(p["gravity_gradient"]), aero=bool(p["aero"]),
         solar=bool(p["solar"]), rho_kgpm3=float(p["rho_kgpm3"]), drag_coefficient=float(p["drag_coefficient"]),
         face_area_B_m2=_vec(p, "face_area_B"), cp_offset_B_m=_vec(p, "cp_offset_B"),
-        m_max_Am2=float(p["m_max_Am2"]), max_step_s=float(p.get("max_step_s", d.max_step_s))))
+        m_max_Am2=float(p["m_max_Am2"]), max_step_s=float(p.get("max_step_s", d.max_step_s)),
+        max_angle_rad=float(p.get("max_angle_rad", d.max_angle_rad)),
+        env_step_s=float(p.get("env_step_s", d.env_step_s))))
 
 
 def controller_from_parameters(name: str, p: dict) -> SampledController:

@@ -143,6 +143,10 @@ class FmuComponent:
     def get_real(self, refs) -> np.ndarray:
         return np.asarray(self.fmu.getReal(refs), dtype=float)
 
+    def real_port(self, names) -> "RealPort":
+        """Pre-allocated fast access to a fixed list of Real variables (the master's inner loop)."""
+        return RealPort(self, names)
+
     def names(self, causality: str):
         return [v.name for v in self.md.modelVariables if v.causality == causality]
 
@@ -177,3 +181,35 @@ def clear_extraction_cache():
     for _, d in _EXTRACTED.values():
         shutil.rmtree(d, ignore_errors=True)
     _EXTRACTED.clear()
+
+
+class RealPort:
+    """fmi2GetReal/fmi2SetReal on a fixed list of variables with pre-built ctypes arrays.
+
+    Skips FMPy's per-call array construction; a status above Warning is raised as
+    FmuError with the FMU's last logged error, like FmuComponent's lifecycle calls.
+    """
+
+    def __init__(self, comp: FmuComponent, names):
+        from ctypes import c_double, c_uint
+
+        self.comp = comp
+        self.names = list(names)
+        self.n = len(self.names)
+        self.vr = (c_uint * self.n)(*comp.refs(self.names))
+        self.buf = (c_double * self.n)()
+        self._get = comp.fmu._functions["fmi2GetReal"]
+        self._set = comp.fmu._functions["fmi2SetReal"]
+
+    def _check(self, status, what):
+        if status > 1:
+            msg = self.comp.last_error() or f"{what} failed with status {status}"
+            raise FmuError(f"{self.comp.path.stem} FMU, {what}: {msg}", status, what)
+
+    def get(self) -> list:
+        self._check(self._get(self.comp.fmu.component, self.vr, self.n, self.buf), "fmi2GetReal")
+        return self.buf[:]
+
+    def set(self, values) -> None:
+        self.buf[:] = values
+        self._check(self._set(self.comp.fmu.component, self.vr, self.n, self.buf), "fmi2SetReal")

@@ -151,12 +151,13 @@ def run_closed_loop(scn, fmu_dir: Path = DEFAULT_OUT, on_row=None, progress: boo
         n_in = len(CONTROLLER_INPUTS)
         # The controller's initial inputs are the plant's initial outputs.
         ctrl.initialize({**controller_parameters(scn), **dict(zip(CONTROLLER_INPUTS, y0[:n_in]))}, 0.0, t_end)
-        c_in = ctrl.refs(CONTROLLER_INPUTS)
         c_out_names = [n for n in ctrl.names("output")]
-        c_out = ctrl.refs(c_out_names)
         i_switch = c_out_names.index("t_next_switch_s")
         dip_idx = [c_out_names.index(n) for n in DIPOLE]
-        p_in = plant.refs(DIPOLE)
+        plant_out = plant.real_port(PLANT_OUTPUTS)
+        ctrl_in = ctrl.real_port(CONTROLLER_INPUTS)
+        ctrl_out = ctrl.real_port(c_out_names)
+        plant_in = plant.real_port(DIPOLE)
         builder = TraceBuilder(meta={"controller": name, "scenario": scn.source})
         names = ("t_s",) + PLANT_OUTPUTS + tuple(c_out_names)
         bar = _progress(t_end, sys.stderr.isatty() if progress is None else progress)
@@ -166,12 +167,12 @@ def run_closed_loop(scn, fmu_dir: Path = DEFAULT_OUT, on_row=None, progress: boo
         q_d = quat.normalize(scn["attitude.q_d"])
         while True:
             t0 = time.perf_counter()
-            y = plant.fmu.getReal(p_out)
+            y = plant_out.get()
             t1 = time.perf_counter()
-            ctrl.fmu.setReal(c_in, y[:n_in])
-            c = ctrl.fmu.getReal(c_out)
+            ctrl_in.set(y[:n_in])
+            c = ctrl_out.get()
             t2 = time.perf_counter()
-            plant.fmu.setReal(p_in, [c[i] for i in dip_idx])
+            plant_in.set([c[i] for i in dip_idx])
             row = dict(zip(names, [t, *y, *c]))
             row["theta_deg"] = _theta_deg(q_d, y)
             builder.append_row(row)

@@ -133,8 +133,10 @@ def test_two_different_fmus_and_two_instances_in_one_process(fmu_dir):
         for c in comps:
             c.initialize({})
             c.do_step(0.0, 10.0)
-        pkgs = {m.split(".")[0] for m in sys.modules if m.startswith("cubesat_")}
-        assert len([p for p in pkgs if not p.endswith("_slave")]) == 4  # one vendored package per FMU
+        stamps = {n: json.loads((fmu_dir / f"{n}.stamp.json").read_text())["package"] for n in NAMES}
+        assert len(set(stamps.values())) == 4  # one uniquely named vendored package per FMU
+        for pkg in stamps.values():
+            assert pkg in sys.modules and f"{pkg}_slave" in sys.modules
     finally:
         for c in comps:
             c.close()

@@ -116,6 +116,7 @@ class ControllerSlave(CubeSatSlave):
         self.controller.set_state(state["controller"])
         self._dirty = bool(state["dirty"])
         self._zero_field_warned = bool(state["zero_field_warned"])
+        self._published_key = None  # the restored outputs are in self.values; publish anew on change
 
     def prepare_law(self):
         """Hook: parse law parameters before the settings are read (fuzzy: the genome)."""
@@ -128,8 +129,14 @@ class ControllerSlave(CubeSatSlave):
         before = (st.last_cycle, st.t_measured_s, st.measured_inputs)
         self.controller.sample(self.time, *self._inputs())
         st = self.controller.state
-        if (st.last_cycle, st.t_measured_s, st.measured_inputs) != before:
+        measured = (st.last_cycle, st.t_measured_s, st.measured_inputs) != before
+        if measured:
             self._log_measurement(st, redone=st.last_cycle == before[0])
+        # outputs change only at a measurement or a switch: skip the copy otherwise
+        key = (measured, st.m_cmd_B is st.m_on_B, st.t_next_switch_s)
+        if not measured and key == getattr(self, "_published_key", None):
+            return
+        self._published_key = (False,) + key[1:]
         out = self.controller.outputs()
         self.set_vector("m_cmd_B", out["m_cmd_B"])
         self.set_vector("q_err", out["q_err"])
@@ -176,6 +183,7 @@ class ControllerSlave(CubeSatSlave):
         if self._dirty:  # inputs set since the last sample at this instant
             self._sample()
         self.time = float(current_time) + float(step_size)
-        self._sample()
-        self._dirty = False
+        # Outputs at t + h are sampled lazily, at the next get or step, with the inputs the
+        # master sets for t + h (a measurement instant then sees the state at that instant).
+        self._dirty = True
         return True
