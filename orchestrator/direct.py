@@ -17,7 +17,7 @@ from fmus.controller_lqr.law import LQRLaw
 from fmus.controller_pd.law import PDLaw
 from fmus.dynamics.plant import CubeSatPlant, PlantParameters
 
-from .master import controller_parameters, plant_parameters
+from .master import controller_parameters, next_communication_point, plant_parameters
 from .metrics import Metrics, compute_metrics
 
 
@@ -58,15 +58,17 @@ def controller_from_parameters(name: str, p: dict) -> SampledController:
     return SampledController(law, settings)
 
 
-def run_direct(scn) -> tuple[Metrics, dict]:
+def run_direct(scn, plant_scn=None) -> tuple[Metrics, dict]:
     """Closed loop of a scenario on the model code; returns (metrics, samples).
 
     samples: {"t_s": (N,), "q_BN": (N, 4), "omega_BN_B": (N, 3)} at the
-    communication points of the FMU master.
+    communication points of the FMU master. ``plant_scn``: build the plant from
+    another scenario than the controller (e.g. an uncertain inertia that the
+    controller does not know); default the same.
     """
     t_end = float(scn["run.hours"]) * 3600.0
     dt_out = float(scn["run.output_step_s"])
-    plant = plant_from_parameters(plant_parameters(scn))
+    plant = plant_from_parameters(plant_parameters(plant_scn if plant_scn is not None else scn))
     ctrl = controller_from_parameters(scn.controller, controller_parameters(scn))
     ts, qs, ws = [], [], []
     t = 0.0
@@ -83,13 +85,8 @@ def run_direct(scn) -> tuple[Metrics, dict]:
         ws.append(w)
         if t >= t_end - tol:
             break
-        while (k_grid + 1) * dt_out <= t + tol:
-            k_grid += 1
-        t_next = min((k_grid + 1) * dt_out, out["t_next_switch_s"], t_end)
-        if t_next - t <= tol:
-            t_next = min((k_grid + 1) * dt_out, t_end)
-        h = t_next - t
-        plant.do_step(h, out["m_cmd_B"])
+        t_next, k_grid = next_communication_point(t, k_grid, dt_out, out["t_next_switch_s"], t_end, tol)
+        plant.do_step(t_next - t, out["m_cmd_B"])
         t = t_next
     samples = {"t_s": np.array(ts), "q_BN": np.array(qs), "omega_BN_B": np.array(ws)}
     m = compute_metrics(samples["t_s"], samples["q_BN"], samples["omega_BN_B"], scn["attitude.q_d"])

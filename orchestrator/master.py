@@ -107,6 +107,17 @@ def controller_parameters(scn) -> dict:
     return p
 
 
+def next_communication_point(t, k_grid, dt_out, t_switch, t_end, tol):
+    """The master's next point after t: the earlier of the next output-grid point k·dt_out,
+    the controller's announced switching instant and the end; returns (t_next, k_grid)."""
+    while (k_grid + 1) * dt_out <= t + tol:
+        k_grid += 1
+    t_next = min((k_grid + 1) * dt_out, t_switch, t_end)
+    if t_next - t <= tol:  # a switch within tolerance of t: go on to the grid
+        t_next = min((k_grid + 1) * dt_out, t_end)
+    return t_next, k_grid
+
+
 def _theta_deg(q_d, y) -> float:
     """Error angle 2·acos(|w_err|) of the plant attitude y[0:4] (deg); w_err = (conj(q_d) ⊗ q)_w."""
     w = q_d[0] * y[0] + q_d[1] * y[1] + q_d[2] * y[2] + q_d[3] * y[3]
@@ -182,11 +193,7 @@ def run_closed_loop(scn, fmu_dir: Path = DEFAULT_OUT, on_row=None, progress: boo
             t4 = time.perf_counter()
             if t >= t_end - tol:
                 break
-            while (k_grid + 1) * dt_out <= t + tol:
-                k_grid += 1
-            t_next = min((k_grid + 1) * dt_out, c[i_switch], t_end)
-            if t_next - t <= tol:  # a switch within tolerance of t: snap to the grid
-                t_next = min((k_grid + 1) * dt_out, t_end)
+            t_next, k_grid = next_communication_point(t, k_grid, dt_out, c[i_switch], t_end, tol)
             h = t_next - t
             t5 = time.perf_counter()
             ctrl.do_step(t, h)

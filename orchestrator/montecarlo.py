@@ -86,42 +86,11 @@ def run_direct_split(scn_plant, scn_ctrl):
     """``direct.run_direct`` with the plant built from one scenario and the controller from another.
 
     The inertia uncertainty needs it: the plant has the drawn inertia, the
-    controllers keep the nominal one. Same loop as ``run_direct`` (the test
-    checks that ``run_direct_split(s, s)`` equals ``run_direct(s)`` bit for bit).
+    controllers keep the nominal one.
     """
-    from .direct import controller_from_parameters, plant_from_parameters
-    from .master import controller_parameters, plant_parameters
-    from .metrics import compute_metrics
+    from .direct import run_direct
 
-    t_end = float(scn_ctrl["run.hours"]) * 3600.0
-    dt_out = float(scn_ctrl["run.output_step_s"])
-    plant = plant_from_parameters(plant_parameters(scn_plant))
-    ctrl = controller_from_parameters(scn_ctrl.controller, controller_parameters(scn_ctrl))
-    ts, qs, ws = [], [], []
-    t = 0.0
-    k_grid = 0
-    tol = 1e-9 * max(1.0, t_end)
-    while True:
-        q = plant.q_BN
-        w = plant.omega_BN_B
-        b = plant.outputs()["b_B_T"]
-        ctrl.sample(t, q, w, b)
-        out = ctrl.outputs()
-        ts.append(t)
-        qs.append(q)
-        ws.append(w)
-        if t >= t_end - tol:
-            break
-        while (k_grid + 1) * dt_out <= t + tol:
-            k_grid += 1
-        t_next = min((k_grid + 1) * dt_out, out["t_next_switch_s"], t_end)
-        if t_next - t <= tol:
-            t_next = min((k_grid + 1) * dt_out, t_end)
-        plant.do_step(t_next - t, out["m_cmd_B"])
-        t = t_next
-    samples = {"t_s": np.array(ts), "q_BN": np.array(qs), "omega_BN_B": np.array(ws)}
-    m = compute_metrics(samples["t_s"], samples["q_BN"], samples["omega_BN_B"], scn_ctrl["attitude.q_d"])
-    return m, samples
+    return run_direct(scn_ctrl, plant_scn=scn_plant)
 
 
 def run_item(item: dict) -> dict:
@@ -360,7 +329,7 @@ def run_campaign(out_dir, controllers=("pd", "lqr", "fuzzy"), runs: int = 100, s
         cfg["runs"], cfg["controllers"] = runs, list(controllers)
     else:
         if (out / RESULTS_CSV).exists():
-            raise FileExistsError(f"{out / RESULTS_CSV} exists: use --resume {out} (or another --out)")
+            raise ValueError(f"{out / RESULTS_CSV} exists: use --resume {out} (or another --out)")
         if not controllers:
             raise ValueError("controllers: none given")
         if runs < 1:

@@ -21,7 +21,7 @@ Per-run folders (metrics.json, trace.csv, run.rrd, PNG figures) and the overlay 
 | attitude error vector sign | not stated | PD `{sign_pd}`, LQR `{sign_lqr}`, fuzzy `{sign_fuzzy}` | chosen per controller by which reproduces Table 5.2 better (docs/control_conventions.md) |
 | LQR −K·x → dipole | literal eq 3.9 saturates | `{mapping}` (M = B̂ × (−K·x)) | reproduces the §5.2 design story (docs/control_conventions.md) |
 | fuzzy centroid | MATLAB, 181 points | sampled, {npts} points | as the thesis states |
-| integrator | MATLAB ODE solver (not stated) | RK4, rate-adaptive substeps, field and orbit at every RK4 node | converged: halving the step changes attitude after 10 h by < 0.01° |
+| integrator | MATLAB ODE solver (not stated) | RK4 in a frame co-rotating at the substep's rate, rate-adaptive substeps (≤ 10 s, ≤ 0.05 rad); orbit and field on a 10-s grid, quintic interpolation (< 2e-15 T) | converged: halving the step changes attitude after 10 h by < 1e-6° |
 
 ## Results ({hours} h, initial conditions of Table 5.1)
 
@@ -44,9 +44,11 @@ Per-run folders (metrics.json, trace.csv, run.rrd, PNG figures) and the overlay 
   gravity-gradient torque; it acts mostly about a fixed body direction, which the
   magnetorquers cannot always reach (eq 3.9 loses the component along B), so t_f moves
   towards the end of the run as in Table 5.3.
-* **Ranking.** The thesis ranks fuzzy < LQR < PD by J (GG case). The comparison above
-  shows whether one initial condition reproduces that ordering with our models; the
-  stochastic campaign of issue 7 is the test of the claim.
+* **Ranking.** The thesis ranks fuzzy < LQR < PD by J (GG case). One initial condition
+  cannot settle the ordering (section "Orbit phase"); the paired Monte Carlo campaign over
+  random epochs, attitudes and rates is the test of the thesis's claim that the GA-tuned
+  fuzzy controller is the most accurate and robust: docs/results_montecarlo.md. The
+  design snapshots of chapter 5 rerun with our models: docs/snapshots.md.
 """
 
 

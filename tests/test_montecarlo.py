@@ -9,7 +9,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -235,30 +234,36 @@ def test_resume_after_injected_failure(reference, tmp_path):
 
 
 def test_resume_after_killed_process(reference, tmp_path):
+    """A campaign process (2 local workers) SIGKILLs itself after 4 rows; a torn line is added; resume."""
     _, ref = reference
     out = tmp_path / "mc"
-    cmd = [sys.executable, "-m", "orchestrator.montecarlo", "--runs", str(RUNS), "--hours", str(HOURS),
-           "--seed", str(SEED), "--workers", "1", "--out", str(out), "--no-select"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-    csv_path = out / mc.RESULTS_CSV
-    deadline = time.monotonic() + 60
+    code = f"""
+import os, signal
+from orchestrator.montecarlo import run_campaign
+n = [0]
+def on_row(row):
+    n[0] += 1
+    if n[0] == 4:
+        os.kill(os.getpid(), signal.SIGKILL)
+run_campaign({str(out)!r}, controllers={CONTROLLERS!r}, runs={RUNS}, seed={SEED}, hours={HOURS}, workers=2,
+             summary=False, log=lambda s: None, progress=False, on_row=on_row)
+"""
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        while time.monotonic() < deadline:
-            if csv_path.exists() and csv_path.read_text().count("\n") >= 1 + 3:
-                break
-            if proc.poll() is not None:
-                break
-            time.sleep(0.02)
+        rc = proc.wait(timeout=120)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its worker processes
-        proc.wait()
-    done = len(_table(out))
-    assert 3 <= done < RUNS * len(CONTROLLERS), "the kill came too late to test anything"
-    with open(csv_path, "a") as f:  # a row torn by the kill
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # its orphaned pool workers, if any are left
+        except ProcessLookupError:
+            pass
+    assert rc == -signal.SIGKILL
+    assert len(_table(out)) == 4
+    with open(out / mc.RESULTS_CSV, "a") as f:  # a row torn by a kill in the middle of a write
         f.write("fuzzy,3,0.5,2013-")
-    _campaign(out, SerialExecutor(), resume=True)
+    ex = SerialExecutor()
+    _campaign(out, ex, resume=True)
+    assert ex.calls == RUNS * len(CONTROLLERS) - 4
     assert _table(out) == ref
 
 
