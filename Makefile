@@ -19,7 +19,7 @@ fmus: $(STAMP)
 
 # The main job: the thesis's Tables 5.2/5.3 with our models (docs/results.md).
 run: fmus
-	$(PY) -m orchestrator compare --out out/compare
+	$(PY) -m orchestrator compare --out out/compare --results-md docs/results.md
 
 test: fmus
 	$(PY) -m pytest -q

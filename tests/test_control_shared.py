@@ -118,3 +118,27 @@ def test_controller_rejects_non_finite_inputs():
     ctrl = make_pd_controller()
     with pytest.raises(ValueError, match="omega_BN_B"):
         ctrl.sample(0.0, [1, 0, 0, 0], [float("nan"), 0, 0], [1e-5, 0, 0])
+
+
+def test_lqr_gain_shape_and_values_are_checked():
+    from fmus.controller_lqr.law import LQRLaw, make_lqr_controller
+
+    with pytest.raises(ValueError, match="K shape"):
+        make_lqr_controller(K=np.zeros((3, 5)))
+    with pytest.raises(ValueError, match="K="):
+        LQRLaw(np.full((3, 6), np.nan))
+    with pytest.raises(ValueError, match="mapping"):
+        LQRLaw(np.zeros((3, 6)), mapping="dipole")
+
+
+def test_lqr_bhat_cross_mapping_is_b_hat_cross_minus_Kx():
+    """M = B̂ × (−K·x): eq 3.9 with τ_des = −|B|·K·x (docs/control_conventions.md)."""
+    from fmus.controller_lqr.law import default_gain, make_lqr_controller
+
+    q, w, b = _state(0.0)
+    ctrl = make_lqr_controller(m_max_Am2=10.0)  # no saturation
+    ctrl.sample(0.0, q, w, b)
+    q_err = quat.error_quaternion(quat.normalize([0.9679, 0.0, 0.1, -0.2306]), q)
+    x = np.concatenate([error_vector(q_err, "shortest"), w])
+    expected = np.cross(b / np.linalg.norm(b), -default_gain() @ x)
+    np.testing.assert_allclose(ctrl.outputs()["m_cmd_B"], expected, rtol=1e-12, atol=1e-18)
