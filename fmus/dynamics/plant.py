@@ -693,23 +693,25 @@ class CubeSatPlant:
         t_srp = torques.solar_pressure(rot(_SUN), row[_LIT], self._area, self._cp) if self._solar else zero
         return t_mag, t_gg, t_aero, t_srp, b_B
 
-    def outputs(self) -> dict:
-        """Outputs at the current time (names of docs/architecture.md, no component suffix)."""
+    #: order of outputs_flat(): (key, size) — q_BN, ω, b, r, v, the four torques, lat, lon, alt
+    FLAT_OUTPUTS = (("q_BN", 4), ("omega_BN_B", 3), ("b_B_T", 3), ("r_N_m", 3), ("v_N_mps", 3),
+                    ("tau_mag_B", 3), ("tau_gg_B", 3), ("tau_aero_B", 3), ("tau_srp_B", 3),
+                    ("lat_deg", 1), ("lon_deg", 1), ("alt_m", 1))
+
+    def outputs_flat(self) -> tuple:
+        """The outputs as one tuple of floats in FLAT_OUTPUTS order (the FMU wrapper's fast path)."""
         e = self._now
         t_mag, t_gg, t_aero, t_srp, b_B = self._torques(self._q, e, self._m)
         x, y, z = e[_RE], e[_RE + 1], e[_RE + 2]
         r = math.sqrt(x * x + y * y + z * z)
-        return {
-            "q_BN": np.array(self._q),
-            "omega_BN_B": np.array(self._w),
-            "b_B_T": np.array(b_B),
-            "r_N_m": np.array(e[_R:_R + 3]),
-            "v_N_mps": np.array(e[_V:_V + 3]),
-            "lat_deg": math.degrees(math.asin(z / r)),
-            "lon_deg": math.degrees(math.atan2(y, x)),
-            "alt_m": r - R_EARTH_M,
-            "tau_mag_B": np.array(t_mag),
-            "tau_gg_B": np.array(t_gg),
-            "tau_aero_B": np.array(t_aero),
-            "tau_srp_B": np.array(t_srp),
-        }
+        return (*self._q, *self._w, *b_B, *e[_R:_R + 3], *e[_V:_V + 3], *t_mag, *t_gg, *t_aero, *t_srp,
+                math.degrees(math.asin(z / r)), math.degrees(math.atan2(y, x)), r - R_EARTH_M)
+
+    def outputs(self) -> dict:
+        """Outputs at the current time (names of docs/architecture.md, no component suffix)."""
+        flat = self.outputs_flat()
+        out, i = {}, 0
+        for key, n in self.FLAT_OUTPUTS:
+            out[key] = float(flat[i]) if n == 1 else np.array(flat[i:i + n])
+            i += n
+        return out

@@ -81,6 +81,21 @@ class CubeSatDynamics(CubeSatSlave):
                       "and interpolated (6-point Lagrange) at the RK4 nodes; 0 = exact at every node", _PAR,
                       d.env_step_s)
 
+    def _flat_names(self):
+        """FMU output names in the order of CubeSatPlant.outputs_flat()."""
+        names = getattr(self, "_flat_names_cache", None)
+        if names is None:
+            by_key = {key: prefix for prefix, key, _, _, _ in OUTPUTS}
+            names = []
+            for key, n in CubeSatPlant.FLAT_OUTPUTS:
+                if n == 1:
+                    names.append(key)
+                else:
+                    comps = "wxyz" if n == 4 else "xyz"
+                    names.extend(f"{by_key[key]}_{c}" for c in comps)
+            self._flat_names_cache = names
+        return names
+
     def parameters(self) -> PlantParameters:
         v = self.values
         return PlantParameters(
@@ -124,11 +139,7 @@ class CubeSatDynamics(CubeSatSlave):
         self._clip_warned = bool(state["clip_warned"])
 
     def _publish(self):
-        out = self.plant.outputs()
-        for prefix, key, _, _, _ in OUTPUTS:
-            self.set_vector(prefix, out[key])
-        for name, _, _ in SCALAR_OUTPUTS:
-            self.values[name] = float(out[name])
+        self.values.update(zip(self._flat_names(), self.plant.outputs_flat()))
 
     def do_step(self, current_time, step_size):
         return self.guarded(self._do_step, current_time, step_size)
