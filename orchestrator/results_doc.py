@@ -49,6 +49,10 @@ Per-run folders (metrics.json, trace.csv, run.rrd, PNG figures) and the overlay 
   random epochs, attitudes and rates is the test of the thesis's claim that the GA-tuned
   fuzzy controller is the most accurate and robust: docs/results_montecarlo.md. The
   design snapshots of chapter 5 rerun with our models: docs/snapshots.md.
+* **Re-tuning.** The printed gen-90 genome was tuned for the thesis's orbit and field.
+  Our genetic algorithm re-tunes the fuzzy scheduler for this scenario
+  (`python -m orchestrator tune --generations 90 --seed 2013`, 15 min on 2 cores; its
+  run of 2026-12-13 reached J = 0.00116, below every row of the table above; docs/ga.md).
 """
 
 
