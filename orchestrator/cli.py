@@ -181,7 +181,7 @@ def main(argv=None) -> int:
 
     try:
         return args.fn(args)
-    except (ScenarioError, FmuError, ValueError, FileNotFoundError, KeyError) as exc:
+    except (ScenarioError, FmuError, ValueError, FileNotFoundError, FileExistsError, KeyError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         print(f"error: {msg}", file=sys.stderr)
         return 2

@@ -635,24 +635,11 @@ def cmd_tune(args) -> int:
 
 
 def main(argv=None) -> int:
-    """``python -m orchestrator.ga [tune options]``: the tune command without cli.py."""
-    ap = argparse.ArgumentParser(prog="python -m orchestrator.ga")
-    sub = ap.add_subparsers(dest="command")
-    add_tune_parser(sub)
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] != "tune":
-        argv = ["tune", *argv]
-    args = ap.parse_args(argv)
-    from .scenario import ScenarioError
+    """``python -m orchestrator.ga [options]``: the same as ``python -m orchestrator tune [options]``."""
+    from .cli import main as cli_main
 
-    try:
-        return args.fn(args)
-    except (ScenarioError, ValueError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    argv = list(sys.argv[1:] if argv is None else argv)
+    return cli_main(["tune", *(argv[1:] if argv and argv[0] == "tune" else argv)])
 
 
 if __name__ == "__main__":

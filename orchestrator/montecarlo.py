@@ -483,24 +483,11 @@ def cmd_montecarlo(args) -> int:
 
 
 def main(argv=None) -> int:
-    """``python -m orchestrator.montecarlo …`` (the same command before it is wired into the CLI)."""
-    ap = argparse.ArgumentParser(prog="python -m orchestrator.montecarlo")
-    sub = ap.add_subparsers(dest="command")
-    add_montecarlo_parser(sub)
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] != "montecarlo":
-        argv = ["montecarlo", *argv]
-    args = ap.parse_args(argv)
-    from .scenario import ScenarioError
+    """``python -m orchestrator.montecarlo [options]``: the same as ``python -m orchestrator montecarlo [options]``."""
+    from .cli import main as cli_main
 
-    try:
-        return args.fn(args)
-    except (ScenarioError, ValueError, FileNotFoundError, FileExistsError, KeyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted: continue with --resume", file=sys.stderr)
-        return 130
+    argv = list(sys.argv[1:] if argv is None else argv)
+    return cli_main(["montecarlo", *(argv[1:] if argv and argv[0] == "montecarlo" else argv)])
 
 
 if __name__ == "__main__":

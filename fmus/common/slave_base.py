@@ -33,6 +33,7 @@ import copy
 import dataclasses
 import json
 import math
+import operator
 import traceback
 from xml.etree.ElementTree import Element, SubElement
 
@@ -189,30 +190,23 @@ class CubeSatSlave(Fmi2Slave):
             self.add_real(f"{prefix}_{c}", unit, f"{description}, {c} component", causality, s, variability)
 
     def add_string(self, name, description, start):
-        self.values[name] = str(start)
-        self.register_variable(
-            String(
-                name,
-                causality=Fmi2Causality.parameter,
-                variability=Fmi2Variability.fixed,
-                initial=Fmi2Initial.exact,
-                description=description,
-                getter=lambda n=name: self.values[n],
-                setter=lambda v, n=name: self._set_value(n, v),
-            )
-        )
+        self._add_parameter(String, name, description, str(start), str)
 
     def add_boolean(self, name, description, start):
-        self.values[name] = bool(start)
+        self._add_parameter(Boolean, name, description, bool(start), bool)
+
+    def _add_parameter(self, kind, name, description, start, convert):
+        """A fixed String/Boolean parameter stored in self.values."""
+        self.values[name] = start
         self.register_variable(
-            Boolean(
+            kind(
                 name,
                 causality=Fmi2Causality.parameter,
                 variability=Fmi2Variability.fixed,
                 initial=Fmi2Initial.exact,
                 description=description,
                 getter=lambda n=name: self.values[n],
-                setter=lambda v, n=name: self._set_value(n, bool(v)),
+                setter=lambda v, n=name: self._set_value(n, convert(v)),
             )
         )
 
@@ -225,14 +219,19 @@ class CubeSatSlave(Fmi2Slave):
         return names
 
     def get_real(self, vrs):
-        names = self._real_names()
-        try:
-            keys = [names[vr] for vr in vrs]
-        except KeyError as exc:
-            raise TypeError(f"Variable with valueReference={exc.args[0]} is not of type Real!") from None
+        key = tuple(vrs)
+        getters = self.__dict__.setdefault("_real_getters", {})
+        getter = getters.get(key)
+        if getter is None:  # one itemgetter per distinct list of references (a master reuses its lists)
+            names = self._real_names()
+            try:
+                keys = [names[vr] for vr in vrs]
+            except KeyError as exc:
+                raise TypeError(f"Variable with valueReference={exc.args[0]} is not of type Real!") from None
+            getter = getters[key] = (operator.itemgetter(*keys), len(keys) == 1)
         self.before_get()
-        values = self.values
-        return [float(values[k]) for k in keys]
+        got = getter[0](self.values)
+        return [float(got)] if getter[1] else [float(x) for x in got]
 
     def set_real(self, vrs, values):
         names = self._real_names()
