@@ -9,7 +9,6 @@ loop on the bare model code (orchestrator.direct) in the same command.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import tempfile
 import time

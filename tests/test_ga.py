@@ -16,7 +16,7 @@ import pytest
 from fmus.controller_fuzzy import genome as gcodec
 from fmus.controller_fuzzy.thesis_data import THESIS_GENOMES
 from orchestrator import ga
-from orchestrator.executor import DaskExecutor, LocalExecutor, SerialExecutor
+from orchestrator.executor import DaskExecutor, SerialExecutor
 from orchestrator.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
