@@ -80,17 +80,14 @@ def run_ours(dt_s: float = STEP_S, **kw):
     return time.perf_counter() - t0, plant.q_BN
 
 
-def run_basilisk(step_s: float, gravity_gradient: bool = True):
+def _basilisk_spacecraft(p, r0, v0):
+    """Basilisk hub with our inertia and initial state, RK4, point-mass Earth, and a
+    gravity-gradient effector (not yet attached): (spacecraft, effector, keep). ``keep`` holds
+    the gravity objects, which must outlive the simulation."""
     from Basilisk.simulation import GravityGradientEffector, spacecraft, svIntegrators
     from Basilisk.utilities import RigidBodyKinematics as rbk
-    from Basilisk.utilities import SimulationBaseClass, macros, simIncludeGravBody
+    from Basilisk.utilities import simIncludeGravBody
 
-    p = PlantParameters()
-    r0, v0 = CubeSatPlant(p).orbit.state(0.0)
-    t0 = time.perf_counter()
-    sim = SimulationBaseClass.SimBaseClass()
-    proc = sim.CreateNewProcess("dyn")
-    proc.addTask(sim.CreateNewTask("dynTask", macros.sec2nano(step_s)))
     sc = spacecraft.Spacecraft()
     sc.ModelTag = "cubesat"
     sc.hub.mHub = 1.0
@@ -101,8 +98,7 @@ def run_basilisk(step_s: float, gravity_gradient: bool = True):
     sc.hub.omega_BN_BInit = [[c] for c in p.omega0_BN_B_radps]
     sc.hub.r_CN_NInit = [[c] for c in r0[0]]
     sc.hub.v_CN_NInit = [[c] for c in v0[0]]
-    integ = svIntegrators.svIntegratorRK4(sc)
-    sc.setIntegrator(integ)
+    sc.setIntegrator(svIntegrators.svIntegratorRK4(sc))
     grav = simIncludeGravBody.gravBodyFactory()
     earth = grav.createEarth()
     earth.isCentralBody = True
@@ -110,6 +106,20 @@ def run_basilisk(step_s: float, gravity_gradient: bool = True):
     gg = GravityGradientEffector.GravityGradientEffector()
     gg.ModelTag = "gg"
     gg.addPlanetName(earth.planetName)
+    return sc, gg, (grav, earth)
+
+
+def run_basilisk(step_s: float, gravity_gradient: bool = True):
+    from Basilisk.utilities import RigidBodyKinematics as rbk
+    from Basilisk.utilities import SimulationBaseClass, macros
+
+    p = PlantParameters()
+    r0, v0 = CubeSatPlant(p).orbit.state(0.0)
+    t0 = time.perf_counter()
+    sim = SimulationBaseClass.SimBaseClass()
+    proc = sim.CreateNewProcess("dyn")
+    proc.addTask(sim.CreateNewTask("dynTask", macros.sec2nano(step_s)))
+    sc, gg, _keep = _basilisk_spacecraft(p, r0, v0)
     sim.AddModelToTask("dynTask", sc)
     if gravity_gradient:
         sc.addDynamicEffector(gg)
@@ -214,11 +224,9 @@ def _pd_module_class():
 
 def run_basilisk_closed_loop(hours: float, step_s: float = CL_STEP_S, ctrl_step_s: float = CTRL_STEP_S):
     """The Basilisk closed loop; returns (wall s, samples {t_s, q_BN, omega_BN_B}, dipole coefficients)."""
-    from Basilisk.simulation import (GravityGradientEffector, MtbEffector, magneticFieldCenteredDipole,
-                                     planetEphemeris, spacecraft, svIntegrators)
+    from Basilisk.simulation import MtbEffector, magneticFieldCenteredDipole, planetEphemeris
     from Basilisk.architecture import messaging
-    from Basilisk.utilities import RigidBodyKinematics as rbk
-    from Basilisk.utilities import SimulationBaseClass, macros, simIncludeGravBody
+    from Basilisk.utilities import SimulationBaseClass, macros
 
     from fmus.controller_pd.law import PDLaw
     from fmus.dynamics import igrf
@@ -254,26 +262,7 @@ def run_basilisk_closed_loop(hours: float, step_s: float = CL_STEP_S, ctrl_step_
     earth_eph.lst0 = planetEphemeris.DoubleVector([gmst0])
     earth_eph.rotRate = planetEphemeris.DoubleVector([gmst_rate])
 
-    sc = spacecraft.Spacecraft()
-    sc.ModelTag = "cubesat"
-    sc.hub.mHub = 1.0
-    sc.hub.IHubPntBc_B = np.diag(p.inertia_B_kgm2).tolist()
-    q0 = np.array(p.q0_BN)
-    q0 = q0 if q0[0] >= 0 else -q0
-    sc.hub.sigma_BNInit = [[c] for c in rbk.EP2MRP(q0)]
-    sc.hub.omega_BN_BInit = [[c] for c in p.omega0_BN_B_radps]
-    sc.hub.r_CN_NInit = [[c] for c in r0[0]]
-    sc.hub.v_CN_NInit = [[c] for c in v0[0]]
-    integ = svIntegrators.svIntegratorRK4(sc)
-    sc.setIntegrator(integ)
-    grav = simIncludeGravBody.gravBodyFactory()
-    earth = grav.createEarth()
-    earth.isCentralBody = True
-    grav.addBodiesTo(sc)
-
-    gg = GravityGradientEffector.GravityGradientEffector()
-    gg.ModelTag = "gg"
-    gg.addPlanetName(earth.planetName)
+    sc, gg, _keep = _basilisk_spacecraft(p, r0, v0)
     sc.addDynamicEffector(gg)
 
     mag = magneticFieldCenteredDipole.MagneticFieldCenteredDipole()

@@ -11,51 +11,28 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmus.control.sampled_controller import ControllerSettings, SampledController
-from fmus.controller_fuzzy.law import FuzzyLaw, design_from
-from fmus.controller_lqr.law import LQRLaw
-from fmus.controller_pd.law import PDLaw
-from fmus.dynamics.plant import CubeSatPlant, PlantParameters
+from fmus.control.sampled_controller import SampledController
+from fmus.controller_fuzzy.law import controller_from_values as fuzzy_controller
+from fmus.controller_lqr.law import controller_from_values as lqr_controller
+from fmus.controller_pd.law import controller_from_values as pd_controller
+from fmus.dynamics.fmu_values import plant_parameters_from_values
+from fmus.dynamics.plant import CubeSatPlant
 
 from .master import controller_parameters, next_communication_point, plant_parameters
 from .metrics import Metrics, compute_metrics
 
 
-def _vec(p, prefix, comps="xyz"):
-    return tuple(float(p[f"{prefix}_{c}"]) for c in comps)
-
-
 def plant_from_parameters(p: dict) -> CubeSatPlant:
     """The CubeSatPlant the dynamics FMU builds from the same FMU parameter values."""
-    d = PlantParameters()
-    return CubeSatPlant(PlantParameters(
-        inertia_B_kgm2=_vec(p, "inertia_B"), q0_BN=_vec(p, "q0_BN", "wxyz"),
-        omega0_BN_B_radps=_vec(p, "omega0_BN_B"), tle_line1=p["tle_line1"], tle_line2=p["tle_line2"],
-        start_epoch=p["start_epoch"], gravity_gradient=bool(p["gravity_gradient"]), aero=bool(p["aero"]),
-        solar=bool(p["solar"]), rho_kgpm3=float(p["rho_kgpm3"]), drag_coefficient=float(p["drag_coefficient"]),
-        face_area_B_m2=_vec(p, "face_area_B"), cp_offset_B_m=_vec(p, "cp_offset_B"),
-        m_max_Am2=float(p["m_max_Am2"]), max_step_s=float(p.get("max_step_s", d.max_step_s)),
-        max_angle_rad=float(p.get("max_angle_rad", d.max_angle_rad)),
-        env_step_s=float(p.get("env_step_s", d.env_step_s))))
+    return CubeSatPlant(plant_parameters_from_values(p))
+
+
+CONTROLLERS = {"pd": pd_controller, "lqr": lqr_controller, "fuzzy": fuzzy_controller}
 
 
 def controller_from_parameters(name: str, p: dict) -> SampledController:
     """The SampledController a controller FMU builds from the same FMU parameter values."""
-    if name == "fuzzy":
-        design = design_from(p["genome"], p.get("design_json", ""))
-        t_on, t_off = float(design.t_on_s), float(design.t_off_s)
-        law = FuzzyLaw(design, _vec(p, "inertia"), p["centroid"], int(p["centroid_points"]))
-    else:
-        t_on, t_off = float(p["t_on_s"]), float(p["t_off_s"])
-        if name == "pd":
-            law = PDLaw(float(p["P"]), float(p["D"]), _vec(p, "inertia"))
-        else:
-            K = np.array([[float(p[f"K_{i + 1}{j + 1}"]) for j in range(6)] for i in range(3)])
-            law = LQRLaw(K, p["mapping"])
-    settings = ControllerSettings(q_desired=_vec(p, "q_d", "wxyz"), t_on_s=t_on, t_off_s=t_off,
-                                  m_max_Am2=float(p["m_max_Am2"]), saturation=p["saturation"],
-                                  error_sign=p["error_sign"])
-    return SampledController(law, settings)
+    return CONTROLLERS[name](p)
 
 
 def run_direct(scn, plant_scn=None) -> tuple[Metrics, dict]:

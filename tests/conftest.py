@@ -1,7 +1,9 @@
 """Shared fixtures: the FMUs are built once per session into build/fmus (skipped when up to date)."""
 from __future__ import annotations
 
+import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -17,3 +19,29 @@ def fmu_dir():
 
     build_all(DEFAULT_OUT, progress=lambda s: None)
     return DEFAULT_OUT
+
+
+@pytest.fixture(scope="session")
+def c_host(tmp_path_factory):
+    """tests/c_host/minimal_host.c compiled (a non-Python FMI host: dlopen, instantiate, step, get)."""
+    exe = tmp_path_factory.mktemp("c_host") / "minimal_host"
+    subprocess.run(["gcc", "-O1", "-Wall", "-Werror", "-o", str(exe), str(ROOT / "tests" / "c_host" / "minimal_host.c"),
+                    "-I", str(ROOT / "fmus" / "loader"), "-ldl"], check=True, capture_output=True, text=True)
+    return exe
+
+
+def unpack_fmu(fmu, dest) -> dict:
+    """Extract an .fmu for a C host: {fmu, dir, md, ident, binary, uri, guid, vars, vr}."""
+    from fmpy import read_model_description
+
+    dest = Path(dest)
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(dest)
+    md = read_model_description(str(fmu))
+    ident = md.coSimulation.modelIdentifier
+    for so in (dest / "binaries" / "linux64").glob("*.so"):
+        so.chmod(0o755)
+    return {"fmu": fmu, "dir": dest, "md": md, "ident": ident,
+            "binary": dest / "binaries" / "linux64" / f"{ident}.so", "uri": (dest / "resources").as_uri(),
+            "guid": md.guid, "vars": {v.name: v for v in md.modelVariables},
+            "vr": {v.name: v.valueReference for v in md.modelVariables}}

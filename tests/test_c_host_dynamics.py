@@ -15,7 +15,6 @@ import os
 import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,39 +24,16 @@ from orchestrator.fmu_build import SPECS, fmu_path
 from orchestrator.master import (CONTROLLER_INPUTS, DIPOLE, PLANT_OUTPUTS, controller_parameters, plant_parameters,
                                  run_closed_loop)
 from orchestrator.scenario import load_scenario
+from tests.conftest import unpack_fmu
 
-REPO = Path(__file__).resolve().parent.parent
-HOST_SRC = REPO / "tests" / "c_host" / "minimal_host.c"
-LOADER = REPO / "fmus" / "loader"
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = range(5)
-
-
-@pytest.fixture(scope="module")
-def c_host(tmp_path_factory):
-    exe = tmp_path_factory.mktemp("c_host2") / "minimal_host"
-    subprocess.run(["gcc", "-O1", "-Wall", "-Werror", "-o", str(exe), str(HOST_SRC), "-I", str(LOADER), "-ldl"],
-                   check=True, capture_output=True, text=True)
-    return exe
 
 
 @pytest.fixture(scope="module")
 def unpacked(fmu_dir, tmp_path_factory):
     """Each FMU unzipped once: binary path, resource URI, GUID, value references, start values."""
-    from fmpy import read_model_description
-
     root = tmp_path_factory.mktemp("unpacked")
-    out = {}
-    for name in ("dynamics", "pd"):
-        fmu = fmu_path(name, fmu_dir)
-        d = root / name
-        with zipfile.ZipFile(fmu) as z:
-            z.extractall(d)
-        md = read_model_description(str(fmu))
-        ident = md.coSimulation.modelIdentifier
-        for so in (d / "binaries" / "linux64").glob("*.so"):
-            so.chmod(0o755)
-        out[name] = {"binary": d / "binaries" / "linux64" / f"{ident}.so", "uri": (d / "resources").as_uri(),
-                     "guid": md.guid, "vars": {v.name: v for v in md.modelVariables}}
+    out = {name: unpack_fmu(fmu_path(name, fmu_dir), root / name) for name in ("dynamics", "pd")}
     return out
 
 

@@ -23,10 +23,8 @@ import pytest
 from fmus.controller_pd.law import make_pd_controller
 from orchestrator.fmu_build import build_fmu
 from orchestrator.fmu_shim import compile_shim, install_shim, python_runtime_text
+from tests.conftest import unpack_fmu
 
-REPO = Path(__file__).resolve().parent.parent
-HOST_SRC = REPO / "tests" / "c_host" / "minimal_host.c"
-LOADER = REPO / "fmus" / "loader"
 
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = range(5)
 
@@ -104,30 +102,7 @@ def shimmed(tmp_path_factory):
     fmu = build_fmu("pd", out_dir=tmp / "fmus", force=True)
     install_shim(fmu, build_dir=tmp / "shim_cache")
     install_shim(fmu, build_dir=tmp / "shim_cache")  # idempotent
-    unzip = tmp / "unzipped"
-    with zipfile.ZipFile(fmu) as zf:
-        zf.extractall(unzip)
-    from fmpy import read_model_description
-    md = read_model_description(str(fmu))
-    ident = md.coSimulation.modelIdentifier
-    for so in (unzip / "binaries" / "linux64").glob("*.so"):
-        so.chmod(0o755)
-    return {
-        "fmu": fmu,
-        "dir": unzip,
-        "md": md,
-        "vr": {v.name: v.valueReference for v in md.modelVariables},
-        "binary": unzip / "binaries" / "linux64" / f"{ident}.so",
-        "ident": ident,
-    }
-
-
-@pytest.fixture(scope="module")
-def c_host(tmp_path_factory):
-    exe = tmp_path_factory.mktemp("c_host") / "minimal_host"
-    subprocess.run(["gcc", "-O1", "-Wall", "-o", str(exe), str(HOST_SRC), "-I", str(LOADER), "-ldl"],
-                   check=True, capture_output=True, text=True)
-    return exe
+    return unpack_fmu(fmu, tmp / "unzipped")
 
 
 def _host_env(**extra) -> dict:

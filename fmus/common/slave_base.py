@@ -40,6 +40,8 @@ from xml.etree.ElementTree import Element, SubElement
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from .naming import COMPONENTS, vector
+
 #: SI base-unit exponents of every unit the project uses (FMI 2.0 BaseUnit).
 UNIT_BASES = {
     "1": {},
@@ -60,7 +62,6 @@ UNIT_BASES = {
     "W/m2": {"kg": 1, "s": -3},
 }
 
-COMPONENTS = {3: ("x", "y", "z"), 4: ("w", "x", "y", "z")}
 
 
 class ModelInputError(ValueError):
@@ -258,7 +259,7 @@ class CubeSatSlave(Fmi2Slave):
         """Hook: called after a variable was set."""
 
     def vector(self, prefix, n):
-        return [float(self.values[f"{prefix}_{c}"]) for c in COMPONENTS[n]]
+        return list(vector(self.values, prefix, n))
 
     def set_vector(self, prefix, vec):
         for c, v in zip(COMPONENTS[len(vec)], vec):

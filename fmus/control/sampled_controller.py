@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..common import quaternion as quat
+from ..common.naming import vector
 from .duty_cycle import DutyCycle
 from .error_vector import ERROR_SIGNS, error_vector
 from .projection import SATURATION_STYLES, dipole_from_torque, saturate
@@ -60,6 +61,21 @@ class ControllerSettings:
             raise ValueError(f"saturation={self.saturation!r}: must be one of {SATURATION_STYLES}")
         if self.error_sign not in ERROR_SIGNS:
             raise ValueError(f"error_sign={self.error_sign!r}: must be one of {ERROR_SIGNS}")
+
+
+def settings_from_values(values, t_on_s=None, t_off_s=None) -> ControllerSettings:
+    """ControllerSettings from FMU parameter values (q_d_*, t_on_s, t_off_s, m_max_Am2, …).
+
+    t_on_s/t_off_s override the values' timing (the fuzzy genome carries its own).
+    """
+    return ControllerSettings(
+        q_desired=vector(values, "q_d", 4),
+        t_on_s=float(values["t_on_s"] if t_on_s is None else t_on_s),
+        t_off_s=float(values["t_off_s"] if t_off_s is None else t_off_s),
+        m_max_Am2=float(values["m_max_Am2"]),
+        saturation=values["saturation"],
+        error_sign=values["error_sign"],
+    )
 
 
 @dataclass

@@ -19,7 +19,7 @@ from pythonfmu import Fmi2Causality
 from pythonfmu.enums import Fmi2Status
 
 from ..common.slave_base import CubeSatSlave, ModelInputError
-from .sampled_controller import Q_DESIRED_DEFAULT, ControllerSettings, _State
+from .sampled_controller import Q_DESIRED_DEFAULT, _State
 
 INPUTS = (("q_BN", 4, "1", "measured attitude of the body frame relative to ECI (TEME), scalar first",
            (1.0, 0.0, 0.0, 0.0)),
@@ -70,29 +70,15 @@ class ControllerSlave(CubeSatSlave):
     def add_law_parameters(self):
         raise NotImplementedError
 
-    def make_controller(self, settings: ControllerSettings):
+    def controller_from_values(self, values):
+        """The model-code controller built from the FMU parameter values (each law module's
+        ``controller_from_values``, shared with orchestrator/direct.py)."""
         raise NotImplementedError
 
     def extra_outputs(self, outputs: dict):
         """Copy law-specific diagnostics (e.g. fuzzy gains) into self.values."""
 
     # -- lifecycle ----------------------------------------------------------------
-    def timing(self):
-        """(t_on_s, t_off_s) of the duty cycle."""
-        return self.values["t_on_s"], self.values["t_off_s"]
-
-    def settings(self) -> ControllerSettings:
-        v = self.values
-        t_on, t_off = self.timing()
-        return ControllerSettings(
-            q_desired=tuple(self.vector("q_d", 4)),
-            t_on_s=t_on,
-            t_off_s=t_off,
-            m_max_Am2=v["m_max_Am2"],
-            saturation=v["saturation"],
-            error_sign=v["error_sign"],
-        )
-
     def publish(self):
         self._sample()
 
@@ -101,8 +87,7 @@ class ControllerSlave(CubeSatSlave):
         return self.controller is not None
 
     def build_model(self):
-        self.prepare_law()
-        self.controller = self.make_controller(self.settings())
+        self.controller = self.controller_from_values(self.values)
 
     def drop_model(self):
         self.controller = None
@@ -117,9 +102,6 @@ class ControllerSlave(CubeSatSlave):
         self._dirty = bool(state["dirty"])
         self._zero_field_warned = bool(state["zero_field_warned"])
         self._published_key = None  # the restored outputs are in self.values; publish anew on change
-
-    def prepare_law(self):
-        """Hook: parse law parameters before the settings are read (fuzzy: the genome)."""
 
     def _inputs(self):
         return self.vector("q_BN", 4), self.vector("omega_BN_B", 3), self.vector("b_B", 3)

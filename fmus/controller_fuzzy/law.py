@@ -6,7 +6,8 @@ import math
 import numpy as np
 
 from ..controller_pd.law import INERTIA_DEFAULT, check_inertia, pd_torque
-from ..control.sampled_controller import ControllerSettings, SampledController
+from ..common.naming import vector
+from ..control.sampled_controller import ControllerSettings, SampledController, settings_from_values
 from .fis import DEFAULT_N_POINTS
 from .genome import FuzzyDesign, decode
 from .scheduler import FuzzyGainScheduler
@@ -59,3 +60,14 @@ def make_fuzzy_controller(genome: str = "gen90", design_json: str = "", inertia_
     settings.setdefault("t_off_s", float(design.t_off_s))
     law = FuzzyLaw(design, tuple(inertia_kgm2), defuzz, n_points)
     return SampledController(law, ControllerSettings(**settings))
+
+
+def controller_from_values(values) -> SampledController:
+    """The controller the fuzzy FMU builds from its parameter values (genome or design_json,
+    centroid, centroid_points, inertia_*, …); the duty cycle comes from the design."""
+    n = values["centroid_points"]
+    if not (n >= 3 and float(n).is_integer()):
+        raise ValueError(f"centroid_points={n!r}: must be an integer ≥ 3")
+    design = design_from(values["genome"], values.get("design_json", ""))
+    law = FuzzyLaw(design, vector(values, "inertia", 3), values["centroid"], int(n))
+    return SampledController(law, settings_from_values(values, design.t_on_s, design.t_off_s))

@@ -4,10 +4,9 @@ from __future__ import annotations
 from pythonfmu import Fmi2Causality
 from pythonfmu.default_experiment import DefaultExperiment
 
-from ..control.sampled_controller import SampledController
 from ..control.slave import ControllerSlave
 from ..controller_pd.law import INERTIA_DEFAULT
-from .law import FuzzyLaw, design_from
+from .law import controller_from_values
 from .thesis_data import THESIS_GENOMES
 
 
@@ -39,21 +38,11 @@ class CubeSatFuzzyController(ControllerSlave):
         self.add_real("t_off_design_s", "s", "measurement time of the design (from the genome)",
                       Fmi2Causality.output)
 
-    def prepare_law(self):
-        self.design = design_from(self.values["genome"], self.values["design_json"])
-        self.values["t_on_design_s"] = float(self.design.t_on_s)
-        self.values["t_off_design_s"] = float(self.design.t_off_s)
-
-    def timing(self):
-        return float(self.design.t_on_s), float(self.design.t_off_s)
-
-    def make_controller(self, settings):
-        v = self.values
-        n = v["centroid_points"]
-        if not (n >= 3 and float(n).is_integer()):
-            raise ValueError(f"centroid_points={n!r}: must be an integer ≥ 3")
-        law = FuzzyLaw(self.design, tuple(self.vector("inertia", 3)), v["centroid"], int(n))
-        return SampledController(law, settings)
+    def controller_from_values(self, values):
+        ctrl = controller_from_values(values)
+        self.values["t_on_design_s"] = ctrl.cycle.t_on_s
+        self.values["t_off_design_s"] = ctrl.cycle.t_off_s
+        return ctrl
 
     def extra_outputs(self, outputs):
         self.values["gain_P"] = float(outputs.get("gain_P", 0.0))

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.sampled_controller import ControllerSettings, SampledController
+from ..control.sampled_controller import ControllerSettings, SampledController, settings_from_values
 
 #: Eq 5.3, columns [v_err, ω].
 K_EQ_5_3 = (
@@ -67,3 +67,9 @@ def make_lqr_controller(K=None, mapping="bhat_cross", **settings) -> SampledCont
     """LQR controller; defaults: K = 1.5e-3 · eq 5.3, 50 s on, 20 s off."""
     K = default_gain() if K is None else K
     return SampledController(LQRLaw(np.asarray(K, dtype=float), mapping), ControllerSettings(**settings))
+
+
+def controller_from_values(values) -> SampledController:
+    """The controller the LQR FMU builds from its parameter values (K_11 … K_36, mapping, timing, …)."""
+    K = np.array([[float(values[f"K_{i + 1}{j + 1}"]) for j in range(6)] for i in range(3)])
+    return SampledController(LQRLaw(K, values["mapping"]), settings_from_values(values))

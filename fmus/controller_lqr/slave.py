@@ -1,13 +1,11 @@
 """Constant-gain LQR controller FMU (thesis eq 3.8, §5.2). Thin wrapper; law in law.py."""
 from __future__ import annotations
 
-import numpy as np
 from pythonfmu import Fmi2Causality
 from pythonfmu.default_experiment import DefaultExperiment
 
-from ..control.sampled_controller import SampledController
 from ..control.slave import ControllerSlave
-from .law import LQRLaw, default_gain
+from .law import controller_from_values, default_gain
 
 STATE_ORDER = ("v_err_x", "v_err_y", "v_err_z", "omega_x", "omega_y", "omega_z")
 
@@ -31,6 +29,5 @@ class CubeSatLQRController(ControllerSlave):
         self.add_string("mapping", "how -K.x becomes a dipole: 'bhat_cross' (M = B^ x (-Kx)) or 'torque' "
                         "(tau_des = -Kx through eq 3.9)", "bhat_cross")
 
-    def make_controller(self, settings):
-        K = np.array([[self.values[f"K_{i + 1}{j + 1}"] for j in range(6)] for i in range(3)])
-        return SampledController(LQRLaw(K, self.values["mapping"]), settings)
+    def controller_from_values(self, values):
+        return controller_from_values(values)

@@ -6,7 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.sampled_controller import ControllerSettings, SampledController, check_finite_vector
+from ..common.naming import vector
+from ..control.sampled_controller import (ControllerSettings, SampledController, check_finite_vector,
+                                           settings_from_values)
 
 #: Inertia of scenario.md (Table 1.1), kg m².
 INERTIA_DEFAULT = (8.817e-4, 9.804e-4, 1.035e-3)
@@ -50,3 +52,9 @@ def pd_torque(P, D, inertia_B, v_err, omega_BN_B) -> np.ndarray:
 def make_pd_controller(P=1e-5, D=8e-3, inertia_kgm2=INERTIA_DEFAULT, **settings) -> SampledController:
     """Simple PD of §5.1.6 (defaults: P = 1e-5, D = 8e-3, 50 s on, 20 s off)."""
     return SampledController(PDLaw(P, D, tuple(inertia_kgm2)), ControllerSettings(**settings))
+
+
+def controller_from_values(values) -> SampledController:
+    """The controller the PD FMU builds from its parameter values (P, D, inertia_*, timing, …)."""
+    law = PDLaw(float(values["P"]), float(values["D"]), vector(values, "inertia", 3))
+    return SampledController(law, settings_from_values(values))

@@ -4,9 +4,8 @@ from __future__ import annotations
 from pythonfmu import Fmi2Causality
 from pythonfmu.default_experiment import DefaultExperiment
 
-from ..control.sampled_controller import SampledController
 from ..control.slave import ControllerSlave
-from .law import INERTIA_DEFAULT, PDLaw
+from .law import INERTIA_DEFAULT, controller_from_values
 
 
 class CubeSatPDController(ControllerSlave):
@@ -22,7 +21,5 @@ class CubeSatPDController(ControllerSlave):
         self.add_real("D", "1/s", "derivative gain of eq 3.6", par, 8e-3)
         self.add_vector("inertia", "kg.m2", "principal moments of inertia used by the law", par, INERTIA_DEFAULT)
 
-    def make_controller(self, settings):
-        v = self.values
-        law = PDLaw(v["P"], v["D"], tuple(self.vector("inertia", 3)))
-        return SampledController(law, settings)
+    def controller_from_values(self, values):
+        return controller_from_values(values)

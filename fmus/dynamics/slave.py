@@ -13,6 +13,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from ..common.slave_base import CubeSatSlave, ModelInputError
+from .fmu_values import plant_parameters_from_values
 from .plant import CubeSatPlant, PlantParameters
 
 _PAR = Fmi2Causality.parameter
@@ -97,26 +98,7 @@ class CubeSatDynamics(CubeSatSlave):
         return names
 
     def parameters(self) -> PlantParameters:
-        v = self.values
-        return PlantParameters(
-            inertia_B_kgm2=tuple(self.vector("inertia_B", 3)),
-            q0_BN=tuple(self.vector("q0_BN", 4)),
-            omega0_BN_B_radps=tuple(self.vector("omega0_BN_B", 3)),
-            tle_line1=v["tle_line1"],
-            tle_line2=v["tle_line2"],
-            start_epoch=v["start_epoch"],
-            gravity_gradient=bool(v["gravity_gradient"]),
-            aero=bool(v["aero"]),
-            solar=bool(v["solar"]),
-            rho_kgpm3=v["rho_kgpm3"],
-            drag_coefficient=v["drag_coefficient"],
-            face_area_B_m2=tuple(self.vector("face_area_B", 3)),
-            cp_offset_B_m=tuple(self.vector("cp_offset_B", 3)),
-            m_max_Am2=v["m_max_Am2"],
-            max_step_s=v["max_step_s"],
-            max_angle_rad=v["max_angle_rad"],
-            env_step_s=v["env_step_s"],
-        )
+        return plant_parameters_from_values(self.values)
 
     def publish(self):
         self._publish()
