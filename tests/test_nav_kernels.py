@@ -149,6 +149,57 @@ def test_sun_cells_kernel_equals_the_python_path(monkeypatch, nav, params):
         assert got[2] == ok
 
 
+@pytest.mark.parametrize("params", [
+    SunSensorParameters(),
+    SunSensorParameters(noise=0.3, lsb=0.0, threshold=0.05, sample_period_s=3.0, seed=11),
+    SunSensorParameters(noise=0.0, lsb=0.25, sample_period_s=7.0),
+])
+def test_sun_sensor_kernel_equals_the_python_path(monkeypatch, nav, params):
+    """ck_nav_sun_sensor_io (truth + cells in one call) against _truth_floats + the Python cells: quaternions that
+    are not unit (tiny to huge norms, signed zeros), positions around the Earth (eclipse and sunlit), every output
+    and state at every point."""
+    c, p = _pair(monkeypatch, CoarseSunSensors, params)
+    rng = np.random.default_rng(9)
+    t = 0.0
+    seen = set()
+    for k in range(1500):
+        t += float(rng.choice([1.0, 3.0, 10.0, 33.3]))
+        q = rng.normal(size=4) * 10.0 ** float(rng.uniform(-150, 150) if k % 9 == 0 else rng.uniform(-1, 1))
+        if k % 5 == 0:
+            q[rng.integers(4)] = -0.0
+        r = rng.normal(size=3)
+        r *= float(rng.uniform(6.6e6, 7.5e6)) / np.linalg.norm(r)
+        if k % 11 == 0:
+            r[rng.integers(3)] = 0.0
+        q, r = [float(x) for x in q], [float(x) for x in r]
+        _same(c.sample(t, q, r), p.sample(t, q, r))
+        _same(c.current, p.current)
+        seen.add((c.current["lit"], c.current["sun_valid"]))
+    assert {(0.0, 0.0), (1.0, 1.0)} <= seen                    # eclipses and valid Sun vectors both met
+
+
+def test_sun_sensor_kernel_leaves_its_errors_to_the_python_path(monkeypatch, nav):
+    """Where the Python path raises (a zero divisor: a huge quaternion whose q/|q| underflows, a position at the
+    Sun; a current / LSB that overflows), the kernel changes nothing and the Python path raises the same."""
+    cases = [(SunSensorParameters(), [1e200, 1e200, 0.0, 0.0], [7e6, 0.0, 0.0], ZeroDivisionError),
+             (SunSensorParameters(lsb=5e-324), [1.0, 0.0, 0.0, 0.0], [7e6, 0.0, 0.0], OverflowError)]
+    c0 = CoarseSunSensors()
+    sun = [float(x) for x in c0._sun.at(0.0)]
+    cases.append((SunSensorParameters(), [1.0, 0.0, 0.0, 0.0], sun, ZeroDivisionError))
+    for params, q, r, exc in cases:
+        c, p = _pair(monkeypatch, CoarseSunSensors, params)
+        with np.errstate(over="ignore"):
+            qq = float(np.array(q).dot(np.array(q)))
+        for i, x in enumerate([*q, qq, *r, *sun]):     # the io layout of nav_sensors.c
+            c._io[i] = x
+        assert nav.sun_sensor_io(c._par_a, c._io_a, c.noise.address(0, 1)[1]) < 0       # the kernel declines
+        for m in (c, p):
+            before = m.get_state()
+            with pytest.raises(exc), np.errstate(over="ignore"):
+                m.sample(0.0, q, r)
+            _same(m.get_state(), before)
+
+
 def test_magnetometer_kernel_equals_the_python_path(monkeypatch, nav):
     params = MagnetometerParameters(sample_period_s=7.0, range_T=3e-5, seed=4)
     c, p = _pair(monkeypatch, Magnetometer, params)

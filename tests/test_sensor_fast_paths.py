@@ -76,3 +76,32 @@ def test_output_floats_equal_outputs_along_a_run():
                          s["t_sample_s"]))
         _same(est.output_floats(), est.outputs())
     assert est.outputs()["valid"] == 1.0           # the run reached the filter's updates
+
+
+def test_quaternion_dot_equals_matmul():
+    """CoarseSunSensors computes q·q with ndarray.dot, the reference with q @ q: both are numpy's BLAS ddot (on this
+    machine a fused multiply-add chain, not the sequential float sum), so they agree bit for bit."""
+    rng = np.random.default_rng(12)
+    q = rng.normal(size=(20000, 4)) * 10.0 ** rng.uniform(-100, 100, (20000, 1))
+    q[::7, 1] = -0.0
+    for a in q:
+        assert a.dot(a) == a @ a
+
+
+def test_noise_address_points_at_the_rows():
+    """NoiseStream.address: the doubles at the address are rows(k0, n), inside a block (no copy), at its edges and
+    across blocks (a copy); a negative index is refused as rows() refuses it."""
+    import ctypes
+
+    from fmus.sensors.errors import NoiseStream
+
+    s = NoiseStream(5, 6)
+    B = NoiseStream.BLOCK
+    for k0, n in [(0, 1), (3, 10), (B - 10, 10), (B - 3, 10), (B, 1), (2 * B - 1, 2), (5 * B + 7, 1), (0, 1),
+                  (3 * B - 1, B + 2)]:
+        owner, addr = s.address(k0, n)
+        got = np.ctypeslib.as_array((ctypes.c_double * (6 * n)).from_address(addr)).reshape(n, 6)
+        assert np.array_equal(got, s.rows(k0, n)), (k0, n)
+        del owner
+    with pytest.raises(ValueError, match="sample index -1"):
+        s.address(-1, 1)

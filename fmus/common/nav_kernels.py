@@ -17,7 +17,10 @@ import numpy as np
 
 from . import ckernels
 
-__all__ = ["NavKernels", "kernels"]
+__all__ = ["NavKernels", "kernels", "GYRO_IO", "MAGNETOMETER_IO", "SUN_SENSOR_IO"]
+
+#: sizes of the io buffers of the packed kernels (their layouts: fmus/native/kernels/nav_sensors.c)
+GYRO_IO, MAGNETOMETER_IO, SUN_SENSOR_IO = 21, 9, 24
 
 _cache: dict = {}
 _P_ZERO = bytes(8 * 36)
@@ -44,6 +47,9 @@ class NavKernels:
                                                         P, P, P, c_double, c_double, c_double, c_double, P, P, P, P, P])
         self._sun = ckernels.bind(lib, "ck_nav_sun_cells", c_int, [P, c_double, P, c_double, c_double, c_double, P, P])
         self._mag = ckernels.bind(lib, "ck_nav_magnetometer", None, [P, P, P, P, P, c_double, P, c_double, c_double, P])
+        self.gyro_io = ckernels.bind(lib, "ck_nav_gyro_io", c_int, [P, P, P])
+        self.magnetometer_io = ckernels.bind(lib, "ck_nav_magnetometer_io", None, [P, P, P])
+        self.sun_sensor_io = ckernels.bind(lib, "ck_nav_sun_sensor_io", c_int, [P, P, P])
         self._prop = ckernels.bind(lib, "ck_nav_mekf_propagate", None, [P, P, P, P, c_double, c_double, c_double, P, P])
         self._upd = ckernels.bind(lib, "ck_nav_mekf_update", None, [P, P, P, P, P, c_double, P, P, P, P])
 
@@ -70,6 +76,16 @@ class NavKernels:
         io, a = _buf((*np.ravel(gain).tolist(), *b, *coupling, *m, *bias, *noise.tolist(), 0.0, 0.0, 0.0))
         self._mag(a, a + 72, a + 96, a + 120, a + 144, sigma, a + 168, lsb, fs, a + 192)
         return tuple(io[24:27])
+
+    # The packed forms (nav_sensors.c, "*_io"), what the sensor models call per communication point:
+    # ``gyro_io(par, io, noise)`` etc. with the addresses of two buffers the model owns (``buffers``) and of
+    # its noise rows. One call converts 3 pointer arguments instead of 8–19 (a microsecond each).
+    @staticmethod
+    def buffers(par, n_io: int):
+        """(par, its address, io, its address): a double buffer of the constants ``par`` and one of n_io zeros."""
+        pb, pa = _buf(par)
+        io, ia = _buf(bytes(8 * n_io))
+        return pb, pa, io, ia
 
     def mekf_propagate(self, q, beta, P, w_meas, dt, sv2, su2):
         """mekf.propagate for dt > 0: (q̂ (4,), P (6, 6))."""

@@ -17,11 +17,10 @@ Per communication point this is Python around the model (docs/results_estimation
 the inputs are read by one itemgetter and passed as floats / tuples of floats; the model's
 ``output_floats()`` (the same values as its ``outputs()``, tuples instead of arrays) is copied
 without numpy; ``do_step`` checks the inputs' finiteness in one pass (Σ x·0 is 0 exactly when
-every x is finite) and names the bad input only when one is not.
+every x is finite: x·0 is ±0 then, NaN otherwise) and names the bad input only when one is not.
 """
 from __future__ import annotations
 
-import math
 import operator
 
 from .interface import INTERFACES
@@ -53,6 +52,11 @@ class SampledModelSlave(CubeSatSlave):
             cuts.append((i, p.size))
             i += p.size
         self._in_cuts = tuple(cuts)
+        # one itemgetter cutting that tuple into the arguments: an index per scalar, a slice per vector
+        keys = tuple(i if size == 1 else slice(i, i + size) for i, size in cuts)
+        self._cut = operator.itemgetter(*keys) if len(keys) > 1 else (lambda x, k=keys[0]: (x[k],))
+        self._out_scalars = tuple((key, n) for key, n, size in self._out_names if size == 1)
+        self._out_vectors = tuple((key, n) for key, n, size in self._out_names if size != 1)
         self.add_ports(rows, self.parameter_starts(), **self.description_fields)
 
     # -- to be provided ------------------------------------------------------------
@@ -69,20 +73,18 @@ class SampledModelSlave(CubeSatSlave):
 
     def model_inputs(self) -> tuple:
         """The model's ``evaluate`` arguments: a float per scalar input, a tuple of floats per vector."""
-        x = tuple(map(float, self._get_inputs(self.values)))
-        return tuple(x[i] if size == 1 else x[i:i + size] for i, size in self._in_cuts)
+        return self._cut(tuple(map(float, self._get_inputs(self.values))))
 
     def publish(self):
         model = self.model
         model.evaluate(self.time, self.model_inputs())
         out = model.output_floats()                       # outputs() as floats / tuples of floats (no arrays)
         v = self.values
-        for key, n, size in self._out_names:
-            x = out[key]
-            if size == 1:
-                v[n] = float(x)
-            else:
-                v.update(zip(n, x))
+        update = v.update
+        for key, n in self._out_vectors:
+            update(zip(n, out[key]))
+        for key, n in self._out_scalars:
+            v[n] = float(out[key])
         self._dirty = False
 
     def after_set(self, name):
@@ -122,9 +124,9 @@ class SampledModelSlave(CubeSatSlave):
         if self.model is None:
             raise ModelInputError("do_step called before initialisation")
         self.check_step(current_time, step_size)
-        # one pass over the inputs (the sum of x·0 is 0 exactly when every x is finite); the named check
+        # one pass over the inputs (the sum of x·0 is 0 exactly when every x is finite: ±0 each, else NaN); the named check
         # (its message) only when one is not
-        if math.fsum(map((0.0).__mul__, self._get_inputs(self.values))) != 0.0:
+        if sum(map((0.0).__mul__, self._get_inputs(self.values))) != 0.0:
             self.check_finite_inputs(self._input_names())
         if self._dirty:
             self.publish()

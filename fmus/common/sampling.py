@@ -45,21 +45,29 @@ class SampleClock:
             raise ValueError(f"sample phase={phase_s!r}: must be finite")
         self.period_s = float(period_s)
         self.phase_s = float(phase_s) % self.period_s
+        self._last = (None, None)       # (t_s, index_at_or_before(t_s)) of the latest call: a pure memo
 
     def index_at_or_before(self, t_s: float) -> int:
         """Largest k with t_k ≤ t_s (instants within the tolerance count as reached)."""
-        return math.floor((t_s - self.phase_s + time_tolerance(t_s)) / self.period_s)
+        last_t, last_k = self._last
+        if t_s == last_t and type(t_s) is float:
+            return last_k
+        # time_tolerance(t_s), written out (this runs at every communication point)
+        k = math.floor((t_s - self.phase_s + 1e-9 * max(1.0, abs(t_s))) / self.period_s)
+        self._last = (t_s, k)
+        return k
 
     def instant(self, k: int) -> float:
         return self.phase_s + k * self.period_s
 
     def new_indices(self, t_last_s, t_s: float) -> range:
         """Indices k of the instants in (t_last_s, t_s]; t_last_s None = the first evaluation ([t_s, t_s])."""
-        k1 = self.index_at_or_before(t_s)
         if t_last_s is None:
+            k1 = self.index_at_or_before(t_s)
             k0 = k1 if abs(self.instant(k1) - t_s) <= time_tolerance(t_s) else k1 + 1
-        else:
+        else:   # t_last_s first: it is usually the previous call's t_s (the memo), then t_s becomes the memo
             k0 = self.index_at_or_before(t_last_s) + 1
+            k1 = self.index_at_or_before(t_s)
         return range(k0, k1 + 1)
 
 
@@ -84,7 +92,7 @@ class Tentative:
         t_s = float(t_s)
         if not math.isfinite(t_s):
             raise ValueError(f"t_s={t_s!r}: must be finite")
-        tol = time_tolerance(t_s)
+        tol = 1e-9 * max(1.0, abs(t_s))                 # time_tolerance(t_s), written out (every point)
         p = self._pending
         if p is not None and p["t_s"] < t_s - tol:
             self._committed, self._pending = p, None

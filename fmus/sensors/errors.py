@@ -46,6 +46,7 @@ class NoiseStream:
     def __init__(self, seed: int, width: int):
         self.seed, self.width = int(seed), int(width)
         self._blocks: dict = {}
+        self._addresses: dict = {}      # block index → address of its first double (C-contiguous rows)
 
     def _block(self, j: int) -> np.ndarray:
         b = self._blocks.get(j)
@@ -53,9 +54,26 @@ class NoiseStream:
             ss = np.random.SeedSequence(self.seed, spawn_key=(j,))
             b = np.random.Generator(np.random.PCG64(ss)).standard_normal((self.BLOCK, self.width))
             if len(self._blocks) >= 2:
-                self._blocks.pop(min(self._blocks))
+                old = min(self._blocks)
+                self._blocks.pop(old)
+                self._addresses.pop(old)
             self._blocks[j] = b
+            self._addresses[j] = b.ctypes.data
         return b
+
+    def address(self, k0: int, n: int) -> tuple:
+        """(owner, address): the address of the doubles of ``rows(k0, n)`` (row-major, for a C kernel) and the
+        array that holds them (keep it while the address is used): the block itself when the rows lie in one
+        block (no copy), else a contiguous copy."""
+        j = k0 // self.BLOCK
+        i = k0 - j * self.BLOCK
+        if k0 >= 0 and i + n <= self.BLOCK:
+            b = self._blocks.get(j)
+            if b is None:
+                b = self._block(j)
+            return b, self._addresses[j] + 8 * self.width * i
+        rows = np.ascontiguousarray(self.rows(k0, n))
+        return rows, rows.ctypes.data
 
     def rows(self, k0: int, n: int) -> np.ndarray:
         """Rows for the sample indices k0 … k0 + n − 1 (n, width)."""

@@ -99,7 +99,15 @@ class RateGyro(Tentative):
         self._b0 = np.asarray(params.bias0_B_radps, dtype=float)
         self._b0_f = tuple(float(c) for c in self._b0)
         self.noise = NoiseStream(check_seed("seed", params.seed), 6)
-        self._nav = nav_kernels.kernels()     # the C kernels, or None: the Python path (chosen once)
+        dt = params.sample_period_s
+        # the discrete noise gains (module docstring): functions of the parameters only
+        self._su = math.sqrt(params.rrw_var_rad2ps3 * dt)
+        self._sig = math.sqrt(params.arw_var_rad2ps / dt + params.rrw_var_rad2ps3 * dt / 12.0)
+        self._nav = nav = nav_kernels.kernels()     # the C kernels, or None: the Python path (chosen once)
+        if nav is not None:     # ck_nav_gyro_io's constants and per-call buffer (nav_sensors.c)
+            self._par, self._par_a, self._io, self._io_a = nav.buffers(
+                (self.clock.phase_s, self.clock.period_s, self._su, self._sig, params.lsb_radps, params.range_radps,
+                 *self._b0_f), nav_kernels.GYRO_IO)
         super().__init__({"t_s": None,
                           "omega_B": None, "beta_B": (0.0, 0.0, 0.0),
                           "omega_gyro_B": (0.0, 0.0, 0.0), "omega_last_B": (0.0, 0.0, 0.0),
@@ -113,20 +121,29 @@ class RateGyro(Tentative):
             new = dict(st, t_s=t_s, omega_B=w_now)
             new["omega_gyro_B"] = st["omega_last_B"]
             return new
-        p = self.params
-        dt = p.sample_period_s
-        su = math.sqrt(p.rrw_var_rad2ps3 * dt)
-        sig = math.sqrt(p.arw_var_rad2ps / dt + p.rrw_var_rad2ps3 * dt / 12.0)
-        noise = self.noise.rows(ks[0], n)
         nav = self._nav
         got = None
-        if nav is not None:     # the C port of the loop below (fmus/native/kernels/nav_sensors.c)
-            interp = st["t_s"] is not None
-            got = nav.gyro(n, ks[0], self.clock.phase_s, self.clock.period_s, interp,
-                           st["t_s"] if interp else 0.0, t_s, st["omega_B"] if interp else w_now, w_now, noise,
-                           su, sig, p.lsb_radps, p.range_radps, self._b0_f, st["beta_B"])
+        if nav is not None:     # the C port of the loop below (fmus/native/kernels/nav_sensors.c: ck_nav_gyro_io)
+            io = self._io
+            t0 = st["t_s"]
+            io[0] = n
+            io[1] = ks[0]
+            if t0 is None:
+                io[2] = io[3] = 0.0
+                io[5], io[6], io[7] = w_now
+            else:
+                io[2] = 1.0
+                io[3] = t0
+                io[5], io[6], io[7] = st["omega_B"]
+            io[4] = t_s
+            io[8], io[9], io[10] = w_now
+            io[11], io[12], io[13] = st["beta_B"]
+            owner, z = self.noise.address(ks[0], n)
+            if not nav.gyro_io(self._par_a, self._io_a, z):
+                out = io[11:21].tolist()
+                got = tuple(out[0:3]), tuple(out[3:6]), tuple(out[6:9]), out[9]
         if got is None:
-            got = self._samples(st, t_s, w_now, ks, noise.tolist(), su, sig)
+            got = self._samples(st, t_s, w_now, ks, self.noise.rows(ks[0], n).tolist(), self._su, self._sig)
         beta, mean, last, t_last = got
         return dict(st, t_s=t_s, omega_B=w_now, beta_B=beta, omega_gyro_B=mean, omega_last_B=last,
                     t_sample_s=t_last, n_samples=st["n_samples"] + n)
@@ -185,9 +202,11 @@ class RateGyro(Tentative):
     def output_floats(self) -> dict:
         """``outputs`` with tuples of floats instead of arrays (what the FMU wrapper copies into its variables)."""
         s = self.current
+        bx, by, bz = s["beta_B"]
+        cx, cy, cz = self._b0_f
         return {"omega_gyro_B": tuple(map(float, s["omega_gyro_B"])),
                 "omega_gyro_last_B": tuple(map(float, s["omega_last_B"])),
-                "bias_B": tuple(float(b) + c for b, c in zip(s["beta_B"], self._b0_f)), "t_sample_s": s["t_sample_s"]}
+                "bias_B": (float(bx) + cx, float(by) + cy, float(bz) + cz), "t_sample_s": s["t_sample_s"]}
 
 
 def allan_deviation(rate, dt_s: float, taus_s):

@@ -105,7 +105,11 @@ class Magnetometer(Tentative):
         self._gain_rows = self._gain.tolist()
         self._bias_f, self._coupling_f = tuple(self._bias.tolist()), tuple(self._coupling.tolist())
         self.noise = NoiseStream(check_seed("seed", params.seed), 3)
-        self._nav = nav_kernels.kernels()     # the C kernels, or None: the Python path (chosen once)
+        self._nav = nav = nav_kernels.kernels()     # the C kernels, or None: the Python path (chosen once)
+        if nav is not None:     # ck_nav_magnetometer_io's constants and per-call buffer (nav_sensors.c)
+            self._par, self._par_a, self._io, self._io_a = nav.buffers(
+                (*np.ravel(self._gain).tolist(), *self._coupling_f, *self._bias_f, params.noise_T, params.lsb_T,
+                 params.range_T), nav_kernels.MAGNETOMETER_IO)
         super().__init__({"t_s": None,
                           "b_B_T": None, "m_B_Am2": None,
                           "b_meas_B_T": (0.0, 0.0, 0.0), "t_sample_s": -1.0, "n_samples": 0})
@@ -151,7 +155,15 @@ class Magnetometer(Tentative):
             w = min(1.0, max(0.0, (t_k - t0) / (t_s - t0)))
             b = tuple(a + w * (c - a) for a, c in zip(st["b_B_T"], b_now)) if w < 1.0 else b_now
         # m_held = m_now: the dipole acting over (t0, t_s]
-        meas = self._measure_floats(b, m_now, self.noise.rows(k, 1)[0])
+        if self._nav is not None:     # _measure_floats in C, packed (ck_nav_magnetometer_io)
+            io = self._io
+            io[0], io[1], io[2] = b
+            io[3], io[4], io[5] = m_now
+            owner, z = self.noise.address(k, 1)
+            self._nav.magnetometer_io(self._par_a, self._io_a, z)
+            meas = tuple(io[6:9].tolist())
+        else:
+            meas = self._measure_floats(b, m_now, self.noise.rows(k, 1)[0])
         new.update(b_meas_B_T=meas, t_sample_s=float(t_k), n_samples=st["n_samples"] + len(ks))
         return new
 

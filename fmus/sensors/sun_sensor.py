@@ -85,7 +85,10 @@ class CoarseSunSensors(Tentative):
         # the Sun ephemeris is timed by the start epoch
         self._time = _Epoch(params.start_epoch)
         self.noise = NoiseStream(check_seed("seed", params.seed), 6)
-        self._nav = nav_kernels.kernels()     # the C kernels, or None: the Python path (chosen once)
+        self._nav = nav = nav_kernels.kernels()     # the C kernels, or None: the Python path (chosen once)
+        if nav is not None:     # ck_nav_sun_sensor_io's constants and per-call buffer (nav_sensors.c)
+            self._par, self._par_a, self._io, self._io_a = nav.buffers(
+                (params.noise, params.lsb, params.threshold, ephemeris.R_EARTH_M ** 2), nav_kernels.SUN_SENSOR_IO)
         epoch = self._time
         self._sun = ephemeris.UniformGrid(lambda t: ephemeris.sun_position_N_m(epoch, t), ("sun", params.start_epoch))
         super().__init__({"t_s": None,
@@ -100,7 +103,8 @@ class CoarseSunSensors(Tentative):
 
     def _truth_floats(self, t_s: float, q, qq: float, r_N_m):
         """``truth`` with the Sun vector as a tuple of floats; q a float array (4,), qq = q @ q."""
-        u_N, lit = ephemeris.sun_direction_and_shadow_floats(*map(float, r_N_m), *self._sun.at(t_s).tolist())
+        sx, sy, sz = self._sun.at(t_s)
+        u_N, lit = ephemeris.sun_direction_and_shadow_floats(*map(float, r_N_m), float(sx), float(sy), float(sz))
         return quaternion.rotate_to_body_scalar((q / math.sqrt(qq)).tolist(), u_N), lit
 
     def measure(self, sun_B, lit: float, noise) -> np.ndarray:
@@ -122,26 +126,38 @@ class CoarseSunSensors(Tentative):
         return out
 
     def _evaluate(self, st, t_s, inputs):
-        q = np.array(finite_floats("q_BN", inputs[0], 4))
+        qt = finite_floats("q_BN", inputs[0], 4)
         r = finite_floats("r_N", inputs[1])
-        qq = float(q @ q)
+        q = np.array(qt)
+        qq = float(q.dot(q))            # numpy's dot, as q @ q (the same BLAS ddot: tests/test_sensor_fast_paths.py)
         if qq == 0.0:
             raise ValueError(f"q_BN={list(q)}: zero quaternion")
         ks = self.clock.new_indices(st["t_s"], t_s)
         new = dict(st, t_s=t_s)
         if len(ks) == 0:
             return new
-        p = self.params
+        if self._nav is not None:       # _truth_floats and the cells in C, packed (ck_nav_sun_sensor_io)
+            k = ks[-1]
+            io = self._io
+            io[0], io[1], io[2], io[3] = qt
+            io[4] = qq
+            io[5], io[6], io[7] = r
+            io[8], io[9], io[10] = self._sun.at(t_s)
+            owner, z = self.noise.address(k, 1)
+            ok = self._nav.sun_sensor_io(self._par_a, self._io_a, z)
+            if ok >= 0:
+                out = io[11:24].tolist()
+                new.update(currents=tuple(out[4:10]), sun_meas_B=tuple(out[10:13]), sun_valid=1.0 if ok else 0.0,
+                           sun_true_B=tuple(out[0:3]), lit=out[3], t_sample_s=float(self.clock.instant(k)),
+                           n_samples=st["n_samples"] + len(ks))
+                return new
+        # the Python path: the reference of the C kernels (ck_nav_sun_sensor_io; ck_nav_sun_cells: the cells alone),
+        # and what raises their errors (a non-finite current / LSB, a zero divisor) when they return < 0
         sun_B, lit = self._truth_floats(t_s, q, qq, r)
         noise = self.noise.rows(ks[-1], 1)[0]
-        nav = self._nav
-        got = None if nav is None else nav.sun_cells(sun_B, lit, noise, p.noise, p.lsb, p.threshold)
-        if got is None:         # the Python path (the reference of the C kernel ck_nav_sun_cells)
-            cur = tuple(self._measure_floats(sun_B, lit, noise.tolist()))
-            s, ok = sun_vector_from_cells(cur, p.threshold)
-            got = cur, tuple(s.tolist()), ok
-        cur, s, ok = got
-        new.update(currents=cur, sun_meas_B=s, sun_valid=1.0 if ok else 0.0, sun_true_B=sun_B, lit=lit,
+        cur = tuple(self._measure_floats(sun_B, lit, noise.tolist()))
+        s, ok = sun_vector_from_cells(cur, self.params.threshold)
+        new.update(currents=cur, sun_meas_B=tuple(s.tolist()), sun_valid=1.0 if ok else 0.0, sun_true_B=sun_B, lit=lit,
                    t_sample_s=float(self.clock.instant(ks[-1])), n_samples=st["n_samples"] + len(ks))
         return new
 

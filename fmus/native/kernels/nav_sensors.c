@@ -131,3 +131,74 @@ CK_EXPORT void ck_nav_magnetometer(const double *gain, const double *b, const do
         out[i] = x;
     }
 }
+
+/* Packed forms for the Python bindings (fmus/common/nav_kernels.py): a ctypes call costs about a microsecond per
+ * converted argument, so each model keeps its constants in `par` and its per-call values in `io` (both double
+ * buffers it owns) and passes the address of its noise rows; the results come back in `io`. */
+
+/* ck_nav_gyro. par: phase, period, su, sig, lsb, fs, b0[3]; io: n, k0, interp, t0, t_s, w0[3] (5), w_now[3] (8),
+ * beta[3] (11, in/out), mean[3] (14), last[3] (17), t_last (20). */
+CK_EXPORT int ck_nav_gyro_io(const double *par, double *io, const double *noise)
+{
+    return ck_nav_gyro((int)io[0], io[1], par[0], par[1], (int)io[2], io[3], io[4], io + 5, io + 8, noise, par[2],
+                       par[3], par[4], par[5], par + 6, io + 11, io + 14, io + 17, io + 20);
+}
+
+/* ck_nav_magnetometer. par: gain[9] (row-major), coupling[3] (9), bias[3] (12), sigma, lsb, fs; io: b[3], m[3] (3),
+ * out[3] (6). */
+CK_EXPORT void ck_nav_magnetometer_io(const double *par, double *io, const double *noise)
+{
+    ck_nav_magnetometer(par, io, par + 9, io + 3, par + 12, par[15], noise, par[16], par[17], io + 6);
+}
+
+/* CoarseSunSensors' truth and cells in one call: _truth_floats (q / sqrt(qq), quaternion.dcm_scalar,
+ * rotate_to_body_scalar, ephemeris.sun_direction_and_shadow_floats), then ck_nav_sun_cells.
+ * par: sigma, lsb, threshold, R_earth² (m²); io: q[4] (as given, not unit), qq (the caller's q·q), r[3] (5),
+ * sun position[3] (8), out: sun_B[3] (11), lit (14), cur[6] (15), sun[3] (21).
+ * Returns 1 valid / 0 not valid (ck_nav_sun_cells), -1 when a current divided by the LSB is not finite and -2
+ * when a divisor of the Python path is zero (it raises ZeroDivisionError there): the caller reruns Python. */
+CK_EXPORT int ck_nav_sun_sensor_io(const double *par, double *io, const double *noise)
+{
+    const double *r = io + 5, *sp = io + 8;
+    double n = sqrt(io[4]);
+    double w = io[0] / n, x = io[1] / n, y = io[2] / n, z = io[3] / n;
+    double ww = w * w, xx = x * x, yy = y * y, zz = z * z, den = ww + xx + yy + zz, s, t;
+    double xy, wz, xz, wy, yz, wx, d[9];
+    double dx, dy, dz, nd, ns, along, perp2, u[3];
+    if (den == 0.0)
+        return -2;
+    s = 1.0 / den;
+    t = 2.0 * s;
+    xy = x * y;
+    wz = w * z;
+    xz = x * z;
+    wy = w * y;
+    yz = y * z;
+    wx = w * x;
+    d[0] = (ww + xx - yy - zz) * s;
+    d[1] = (xy + wz) * t;
+    d[2] = (xz - wy) * t;
+    d[3] = (xy - wz) * t;
+    d[4] = (ww - xx + yy - zz) * s;
+    d[5] = (yz + wx) * t;
+    d[6] = (xz + wy) * t;
+    d[7] = (yz - wx) * t;
+    d[8] = (ww - xx - yy + zz) * s;
+    dx = sp[0] - r[0];
+    dy = sp[1] - r[1];
+    dz = sp[2] - r[2];
+    nd = sqrt(dx * dx + dy * dy + dz * dz);
+    ns = sqrt(sp[0] * sp[0] + sp[1] * sp[1] + sp[2] * sp[2]);
+    if (nd == 0.0 || ns == 0.0)
+        return -2;
+    along = (r[0] * sp[0] + r[1] * sp[1] + r[2] * sp[2]) / ns;
+    perp2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2] - along * along;
+    io[14] = (along < 0.0 && perp2 < par[3]) ? 0.0 : 1.0;
+    u[0] = dx / nd;
+    u[1] = dy / nd;
+    u[2] = dz / nd;
+    io[11] = d[0] * u[0] + d[1] * u[1] + d[2] * u[2];
+    io[12] = d[3] * u[0] + d[4] * u[1] + d[5] * u[2];
+    io[13] = d[6] * u[0] + d[7] * u[1] + d[8] * u[2];
+    return ck_nav_sun_cells(io + 11, io[14], noise, par[0], par[1], par[2], io + 15, io + 21);
+}
