@@ -138,7 +138,8 @@ def main(argv=None) -> None:
     idle_full = (THESIS_POPULATION * THESIS_GENERATIONS) * cpu_per / a.workers
     print(f"  idle-machine estimate of the full design ({THESIS_POPULATION * THESIS_GENERATIONS} simulations, "
           f"{cpu_per:.2f} CPU s each, {a.workers} workers): {idle_full / 60:.1f} min "
-          f"(target 20 min: ratio {idle_full / 1200:.2f}); speed-up over the thesis's 55 s/candidate: "
+          f"(an absolute time of this machine; the speed target is the --compare ratio); speed-up over the "
+          f"thesis's 55 s/candidate: "
           f"{THESIS_S_PER_CANDIDATE / (cpu_per / a.workers):.0f}x")
     if a.fmu:
         from orchestrator.fmi_export.fmu_build import DEFAULT_OUT, build_all
@@ -176,8 +177,8 @@ def main(argv=None) -> None:
           f"{wall_tune:.1f} s wall, {res.evaluations} simulations ({per_eval:.2f} s each, "
           f"{1 / per_eval:.3f}/s)")
     print(f"  extrapolated to {THESIS_GENERATIONS} x {THESIS_POPULATION}+{THESIS_ELITES} "
-          f"(<= {full_evals} simulations): {full_wall / 60:.1f} min "
-          f"(target <= 20 min: {'met' if full_wall <= 1200 else 'not met'}, ratio {full_wall / 1200:.2f})")
+          f"(<= {full_evals} simulations): {full_wall / 60:.1f} min on this machine (the speed target is the "
+          f"--compare ratio against the pre-issue evaluator, not an absolute time)")
     print(f"  speed-up over the thesis: {THESIS_S_PER_CANDIDATE / per_eval:.0f}x per candidate "
           f"({THESIS_S_PER_CANDIDATE:.0f} s vs {per_eval:.2f} s); whole design {thesis_wall / 3600:.0f} h "
           f"(thesis, ~3 days) vs {full_wall / 3600:.2f} h -> {thesis_wall / full_wall:.0f}x")
