@@ -191,13 +191,27 @@ def test_sun_sensor_kernel_leaves_its_errors_to_the_python_path(monkeypatch, nav
         with np.errstate(over="ignore"):
             qq = float(np.array(q).dot(np.array(q)))
         for i, x in enumerate([*q, qq, *r, *sun]):     # the io layout of nav_sensors.c
-            c._io[i] = x
-        assert nav.sun_sensor_io(c._par_a, c._io_a, c.noise.address(0, 1)[1]) < 0       # the kernel declines
+            c._k.io[i] = x
+        assert nav.sun_sensor_io(c._k.par_a, c._k.io_a, c.noise.address(0, 1)[1]) < 0       # the kernel declines
         for m in (c, p):
             before = m.get_state()
             with pytest.raises(exc), np.errstate(over="ignore"):
                 m.sample(0.0, q, r)
             _same(m.get_state(), before)
+
+
+def test_kernel_buffers_copy_into_buffers_of_their_own():
+    """nav_kernels.Buffers holds addresses: a deepcopy or pickle gets its own arrays, addresses and view."""
+    import copy
+    import pickle
+
+    b = nav_kernels.Buffers((1.0, 2.0, 3.0), 6, 4)
+    assert b.io_a == b.io.buffer_info()[0] and b.par_a == b.par.buffer_info()[0]
+    for c in (copy.deepcopy(b), pickle.loads(pickle.dumps(b))):
+        assert c.io_a == c.io.buffer_info()[0] != b.io_a and c.par_a == c.par.buffer_info()[0] != b.par_a
+        assert list(c.par) == [1.0, 2.0, 3.0] and len(c.io) == 6 and len(c.view) == 4
+        c.io[0] = 123.0
+        assert c.view[0] == 123.0 and b.view[0] == 0.0
 
 
 def test_magnetometer_kernel_equals_the_python_path(monkeypatch, nav):

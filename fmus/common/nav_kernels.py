@@ -17,7 +17,7 @@ import numpy as np
 
 from . import ckernels
 
-__all__ = ["NavKernels", "kernels", "GYRO_IO", "MAGNETOMETER_IO", "SUN_SENSOR_IO"]
+__all__ = ["Buffers", "NavKernels", "kernels", "GYRO_IO", "MAGNETOMETER_IO", "SUN_SENSOR_IO"]
 
 #: sizes of the io buffers of the packed kernels (their layouts: fmus/native/kernels/nav_sensors.c)
 GYRO_IO, MAGNETOMETER_IO, SUN_SENSOR_IO = 21, 9, 24
@@ -37,31 +37,36 @@ def _matrix(P):
     return _buf(np.ascontiguousarray(P, dtype=float).tobytes())
 
 
+class Buffers:
+    """A packed kernel's buffers, owned by one model: ``par`` (its constants) and ``io`` (per call: inputs in,
+    results out; scratch, never state), their addresses ``par_a``/``io_a``, and ``view``, a numpy view of
+    ``io[0:view]`` (None for view = 0). A copy (deepcopy, pickle) gets buffers of its own."""
+
+    def __init__(self, par, n_io: int, view: int = 0):
+        self.par, self.par_a = _buf(par)
+        self.io, self.io_a = _buf(bytes(8 * n_io))
+        self.view = np.frombuffer(self.io, dtype=float, count=view) if view else None
+
+    def __reduce__(self):
+        return Buffers, (tuple(self.par), len(self.io), 0 if self.view is None else len(self.view))
+
+
 class NavKernels:
     """The nav_*.c functions of one loaded library, with Python-side argument handling (pointers are passed as
     addresses into array.array buffers: a ctypes array per argument costs more than the kernel)."""
 
     def __init__(self, lib):
         P = c_void_p                                        # every array: an address (see _buf)
-        self._gyro = ckernels.bind(lib, "ck_nav_gyro", c_int, [c_int, c_double, c_double, c_double, c_int, c_double, c_double,
-                                                        P, P, P, c_double, c_double, c_double, c_double, P, P, P, P, P])
         self._sun = ckernels.bind(lib, "ck_nav_sun_cells", c_int, [P, c_double, P, c_double, c_double, c_double, P, P])
         self._mag = ckernels.bind(lib, "ck_nav_magnetometer", None, [P, P, P, P, P, c_double, P, c_double, c_double, P])
+        # the packed forms (nav_sensors.c, "*_io"), what the sensor models call per communication point:
+        # f(par, io, noise) with the addresses of the two buffers of the model's Buffers and of its noise rows
+        # (3 pointer arguments instead of 8–19 converted ones, about a microsecond each)
         self.gyro_io = ckernels.bind(lib, "ck_nav_gyro_io", c_int, [P, P, P])
         self.magnetometer_io = ckernels.bind(lib, "ck_nav_magnetometer_io", None, [P, P, P])
         self.sun_sensor_io = ckernels.bind(lib, "ck_nav_sun_sensor_io", c_int, [P, P, P])
         self._prop = ckernels.bind(lib, "ck_nav_mekf_propagate", None, [P, P, P, P, c_double, c_double, c_double, P, P])
         self._upd = ckernels.bind(lib, "ck_nav_mekf_update", None, [P, P, P, P, P, c_double, P, P, P, P])
-
-    def gyro(self, n, k0, phase, period, interp, t0, t_s, w0, w_now, noise, su, sig, lsb, fs, b0, beta0):
-        """RateGyro._evaluate's sample loop: (β, mean, last, t_last), or None (the Python path raises)."""
-        io, a = _buf((*w0, *w_now, *b0, *beta0))            # w0 0–2, w_now 3–5, b0 6–8, β in/out 9–11
-        out, o = _buf(b"\0" * 56)                           # mean 0–2, last 3–5, t_last 6
-        nz, z = _buf(np.ascontiguousarray(noise, dtype=float).tobytes())
-        if self._gyro(n, float(k0), phase, period, interp, t0, t_s, a, a + 24, z, su, sig, lsb, fs, a + 48, a + 72,
-                      o, o + 24, o + 48):
-            return None
-        return tuple(io[9:12]), tuple(out[0:3]), tuple(out[3:6]), out[6]
 
     def sun_cells(self, sun_B, lit, noise, sigma, lsb, threshold):
         """CoarseSunSensors' cells and Sun vector: (currents, sun vector, valid), or None (Python raises)."""
@@ -76,16 +81,6 @@ class NavKernels:
         io, a = _buf((*np.ravel(gain).tolist(), *b, *coupling, *m, *bias, *noise.tolist(), 0.0, 0.0, 0.0))
         self._mag(a, a + 72, a + 96, a + 120, a + 144, sigma, a + 168, lsb, fs, a + 192)
         return tuple(io[24:27])
-
-    # The packed forms (nav_sensors.c, "*_io"), what the sensor models call per communication point:
-    # ``gyro_io(par, io, noise)`` etc. with the addresses of two buffers the model owns (``buffers``) and of
-    # its noise rows. One call converts 3 pointer arguments instead of 8–19 (a microsecond each).
-    @staticmethod
-    def buffers(par, n_io: int):
-        """(par, its address, io, its address): a double buffer of the constants ``par`` and one of n_io zeros."""
-        pb, pa = _buf(par)
-        io, ia = _buf(bytes(8 * n_io))
-        return pb, pa, io, ia
 
     def mekf_propagate(self, q, beta, P, w_meas, dt, sv2, su2):
         """mekf.propagate for dt > 0: (q̂ (4,), P (6, 6))."""

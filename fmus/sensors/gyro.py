@@ -105,7 +105,7 @@ class RateGyro(Tentative):
         self._sig = math.sqrt(params.arw_var_rad2ps / dt + params.rrw_var_rad2ps3 * dt / 12.0)
         self._nav = nav = nav_kernels.kernels()     # the C kernels, or None: the Python path (chosen once)
         if nav is not None:     # ck_nav_gyro_io's constants and per-call buffer (nav_sensors.c)
-            self._par, self._par_a, self._io, self._io_a = nav.buffers(
+            self._k = nav_kernels.Buffers(
                 (self.clock.phase_s, self.clock.period_s, self._su, self._sig, params.lsb_radps, params.range_radps,
                  *self._b0_f), nav_kernels.GYRO_IO)
         super().__init__({"t_s": None,
@@ -124,7 +124,8 @@ class RateGyro(Tentative):
         nav = self._nav
         got = None
         if nav is not None:     # the C port of the loop below (fmus/native/kernels/nav_sensors.c: ck_nav_gyro_io)
-            io = self._io
+            kb = self._k
+            io = kb.io
             t0 = st["t_s"]
             io[0] = n
             io[1] = ks[0]
@@ -139,7 +140,7 @@ class RateGyro(Tentative):
             io[8], io[9], io[10] = w_now
             io[11], io[12], io[13] = st["beta_B"]
             owner, z = self.noise.address(ks[0], n)
-            if not nav.gyro_io(self._par_a, self._io_a, z):
+            if not nav.gyro_io(kb.par_a, kb.io_a, z):
                 out = io[11:21].tolist()
                 got = tuple(out[0:3]), tuple(out[3:6]), tuple(out[6:9]), out[9]
         if got is None:

@@ -107,7 +107,7 @@ class Magnetometer(Tentative):
         self.noise = NoiseStream(check_seed("seed", params.seed), 3)
         self._nav = nav = nav_kernels.kernels()     # the C kernels, or None: the Python path (chosen once)
         if nav is not None:     # ck_nav_magnetometer_io's constants and per-call buffer (nav_sensors.c)
-            self._par, self._par_a, self._io, self._io_a = nav.buffers(
+            self._k = nav_kernels.Buffers(
                 (*np.ravel(self._gain).tolist(), *self._coupling_f, *self._bias_f, params.noise_T, params.lsb_T,
                  params.range_T), nav_kernels.MAGNETOMETER_IO)
         super().__init__({"t_s": None,
@@ -156,11 +156,12 @@ class Magnetometer(Tentative):
             b = tuple(a + w * (c - a) for a, c in zip(st["b_B_T"], b_now)) if w < 1.0 else b_now
         # m_held = m_now: the dipole acting over (t0, t_s]
         if self._nav is not None:     # _measure_floats in C, packed (ck_nav_magnetometer_io)
-            io = self._io
+            kb = self._k
+            io = kb.io
             io[0], io[1], io[2] = b
             io[3], io[4], io[5] = m_now
             owner, z = self.noise.address(k, 1)
-            self._nav.magnetometer_io(self._par_a, self._io_a, z)
+            self._nav.magnetometer_io(kb.par_a, kb.io_a, z)
             meas = tuple(io[6:9].tolist())
         else:
             meas = self._measure_floats(b, m_now, self.noise.rows(k, 1)[0])

@@ -86,9 +86,10 @@ class CoarseSunSensors(Tentative):
         self._time = _Epoch(params.start_epoch)
         self.noise = NoiseStream(check_seed("seed", params.seed), 6)
         self._nav = nav = nav_kernels.kernels()     # the C kernels, or None: the Python path (chosen once)
-        if nav is not None:     # ck_nav_sun_sensor_io's constants and per-call buffer (nav_sensors.c)
-            self._par, self._par_a, self._io, self._io_a = nav.buffers(
-                (params.noise, params.lsb, params.threshold, ephemeris.R_EARTH_M ** 2), nav_kernels.SUN_SENSOR_IO)
+        self._k = None
+        if nav is not None:     # ck_nav_sun_sensor_io's constants and per-call buffer (nav_sensors.c), io[0:4] = q
+            self._k = nav_kernels.Buffers((params.noise, params.lsb, params.threshold, ephemeris.R_EARTH_M ** 2),
+                                  nav_kernels.SUN_SENSOR_IO, 4)
         epoch = self._time
         self._sun = ephemeris.UniformGrid(lambda t: ephemeris.sun_position_N_m(epoch, t), ("sun", params.start_epoch))
         super().__init__({"t_s": None,
@@ -133,23 +134,27 @@ class CoarseSunSensors(Tentative):
     def _evaluate(self, st, t_s, inputs):
         qt = finite_floats("q_BN", inputs[0], 4)
         r = finite_floats("r_N", inputs[1])
-        q = np.array(qt)
-        qq = float(q.dot(q))            # numpy's dot, as q @ q (the same BLAS ddot: tests/test_sensor_fast_paths.py)
+        kb = self._k
+        if kb is not None:              # q into the kernel's buffer, q·q on its numpy view (no new array)
+            io = kb.io
+            io[0], io[1], io[2], io[3] = qt
+            qq = float(kb.view.dot(kb.view))
+        else:
+            q = np.array(qt)
+            qq = float(q.dot(q))        # numpy's dot, as q @ q (the same BLAS ddot: tests/test_sensor_fast_paths.py)
         if qq == 0.0:
-            raise ValueError(f"q_BN={list(q)}: zero quaternion")
+            raise ValueError(f"q_BN={list(np.array(qt))}: zero quaternion")
         ks = self.clock.new_indices(st["t_s"], t_s)
         new = dict(st, t_s=t_s)
         if len(ks) == 0:
             return new
-        if self._nav is not None:       # _truth_floats and the cells in C, packed (ck_nav_sun_sensor_io)
+        if kb is not None:              # _truth_floats and the cells in C, packed (ck_nav_sun_sensor_io)
             k = ks[-1]
-            io = self._io
-            io[0], io[1], io[2], io[3] = qt
             io[4] = qq
             io[5], io[6], io[7] = r
             io[8], io[9], io[10] = self._sun_at(t_s)
             owner, z = self.noise.address(k, 1)
-            ok = self._nav.sun_sensor_io(self._par_a, self._io_a, z)
+            ok = self._nav.sun_sensor_io(kb.par_a, kb.io_a, z)
             if ok >= 0:
                 out = io[11:24].tolist()
                 new.update(currents=tuple(out[4:10]), sun_meas_B=tuple(out[10:13]), sun_valid=1.0 if ok else 0.0,
@@ -158,7 +163,7 @@ class CoarseSunSensors(Tentative):
                 return new
         # the Python path: the reference of the C kernels (ck_nav_sun_sensor_io; ck_nav_sun_cells: the cells alone),
         # and what raises their errors (a non-finite current / LSB, a zero divisor) when they return < 0
-        sun_B, lit = self._truth_floats(t_s, q, qq, r)
+        sun_B, lit = self._truth_floats(t_s, np.array(qt), qq, r)
         noise = self.noise.rows(ks[-1], 1)[0]
         cur = tuple(self._measure_floats(sun_B, lit, noise.tolist()))
         s, ok = sun_vector_from_cells(cur, self.params.threshold)
