@@ -11,6 +11,7 @@
 #include <math.h>
 
 #include "ck.h"
+#include "plant_rk4.h"
 
 /* RateGyro._evaluate for n >= 1 new samples k0 … k0+n−1 (instants phase + k·period).
  * interp: 0 = first evaluation (every sample sees w_now), 1 = interpolate between (t0, w0) and
@@ -162,28 +163,10 @@ CK_EXPORT int ck_nav_sun_sensor_io(const double *par, double *io, const double *
     const double *r = io + 5, *sp = io + 8;
     double n = sqrt(io[4]);
     double w = io[0] / n, x = io[1] / n, y = io[2] / n, z = io[3] / n;
-    double ww = w * w, xx = x * x, yy = y * y, zz = z * z, den = ww + xx + yy + zz, s, t;
-    double xy, wz, xz, wy, yz, wx, d[9];
-    double dx, dy, dz, nd, ns, along, perp2, u[3];
-    if (den == 0.0)
+    double d[9], dx, dy, dz, nd, ns, along, perp2, u[3];
+    if (w * w + x * x + y * y + z * z == 0.0)     /* the divisor of quaternion.dcm_scalar */
         return -2;
-    s = 1.0 / den;
-    t = 2.0 * s;
-    xy = x * y;
-    wz = w * z;
-    xz = x * z;
-    wy = w * y;
-    yz = y * z;
-    wx = w * x;
-    d[0] = (ww + xx - yy - zz) * s;
-    d[1] = (xy + wz) * t;
-    d[2] = (xz - wy) * t;
-    d[3] = (xy - wz) * t;
-    d[4] = (ww - xx + yy - zz) * s;
-    d[5] = (yz + wx) * t;
-    d[6] = (xz + wy) * t;
-    d[7] = (yz - wx) * t;
-    d[8] = (ww - xx - yy + zz) * s;
+    ck_dcm(w, x, y, z, d);                        /* quaternion.dcm_scalar (plant_rk4.c) */
     dx = sp[0] - r[0];
     dy = sp[1] - r[1];
     dz = sp[2] - r[2];
