@@ -4,6 +4,8 @@
 result and the same error as ``finite_vector`` (the reference) for finite, signed-zero, huge,
 subnormal, NaN and infinite components. ``output_floats`` (what fmus/common/sampled_slave.py
 copies into the FMU variables) equals ``outputs()`` bit for bit along a seeded run of each model.
+The sun sensors' ``ndarray.dot`` equals the reference's ``q @ q``; ``NoiseStream.address`` points at
+the rows ``rows()`` returns (what the packed kernels read).
 """
 from __future__ import annotations
 

@@ -124,8 +124,8 @@ class SampledModelSlave(CubeSatSlave):
         if self.model is None:
             raise ModelInputError("do_step called before initialisation")
         self.check_step(current_time, step_size)
-        # one pass over the inputs (the sum of x·0 is 0 exactly when every x is finite: ±0 each, else NaN); the named check
-        # (its message) only when one is not
+        # one pass over the inputs (the sum of x·0 is 0 exactly when every x is finite: ±0 each, else NaN); the
+        # named check (its message) only when one is not
         if sum(map((0.0).__mul__, self._get_inputs(self.values))) != 0.0:
             self.check_finite_inputs(self._input_names())
         if self._dirty:
