@@ -11,13 +11,14 @@ The noise is drawn by numpy in Python and passed in, so both paths see the same 
 from __future__ import annotations
 
 import array
+import struct
 from ctypes import c_double, c_int, c_void_p
 
 import numpy as np
 
 from . import ckernels
 
-__all__ = ["NavKernels", "kernels"]
+__all__ = ["NavKernels", "MekfBuffers", "kernels"]
 
 _cache: dict = {}
 _P_ZERO = bytes(8 * 36)
@@ -87,6 +88,42 @@ class NavKernels:
         Po, po = _buf(_P_ZERO)
         self._upd(a, a + 32, pi, a + 56, a + 80, sigma, a + 104, a + 136, po, a + 160)
         return np.array(io[13:17]), np.array(io[17:20]), np.frombuffer(Po).reshape(6, 6), io[20]
+
+
+class MekfBuffers:
+    """The MEKF kernels on one preallocated argument buffer, for one model (an FMU instance is used by one thread
+    at a time; ctypes releases the GIL during the call, so the buffer is not shared between models).
+
+    The same kernels and numbers as :meth:`NavKernels.mekf_propagate` / :meth:`NavKernels.mekf_update`, with
+    plain floats in and out: q̂ and β̂ as tuples, P as a flat row-major tuple of 36 floats (the estimator's state
+    form). Inputs are packed and outputs read by one ``struct`` call each; nothing of the buffer outlives a call.
+    """
+
+    # buffer layout (doubles): propagate: q 0–3, β 4–6, ω_m 7–9, P 10–45 | q out 46–49, P out 50–85;
+    # update: q 0–3, β 4–6, b 7–9, r 10–12, P 13–48 | q out 49–52, β out 53–55, NIS 56, P out 57–92
+    _PROP_IN, _PROP_OUT = struct.Struct("46d"), struct.Struct("40d")
+    _UPD_IN, _UPD_OUT = struct.Struct("49d"), struct.Struct("44d")
+
+    def __init__(self, nav: NavKernels):
+        self._prop, self._upd = nav._prop, nav._upd
+        self._buf = array.array("d", bytes(8 * 93))
+        self._a = self._buf.buffer_info()[0]
+
+    def propagate(self, q, beta, P, w_meas, dt, sv2, su2):
+        """mekf.propagate for dt > 0: (q̂ (4 floats), P (36 floats))."""
+        buf, a = self._buf, self._a
+        self._PROP_IN.pack_into(buf, 0, *q, *beta, *w_meas, *P)
+        self._prop(a, a + 32, a + 80, a + 56, dt, sv2, su2, a + 368, a + 400)
+        r = self._PROP_OUT.unpack_from(buf, 368)
+        return r[:4], r[4:]
+
+    def update(self, q, beta, P, b_meas, r_N, sigma):
+        """mekf.update_vector: (q̂ (4 floats), β̂ (3 floats), P (36 floats), NIS)."""
+        buf, a = self._buf, self._a
+        self._UPD_IN.pack_into(buf, 0, *q, *beta, *b_meas, *r_N, *P)
+        self._upd(a, a + 32, a + 104, a + 56, a + 80, sigma, a + 392, a + 424, a + 456, a + 448)
+        r = self._UPD_OUT.unpack_from(buf, 392)
+        return r[:4], r[4:7], r[8:], r[7]
 
 
 def kernels() -> NavKernels | None:

@@ -130,6 +130,7 @@ class UniformGrid:
     def __init__(self, fn, key: tuple, step_s: float = 10.0):
         self.fn, self.key, self.step_s = fn, tuple(key) + (float(step_s),), float(step_s)
         self._local: dict = {}
+        self._local_rows: dict = {}     # chunk index → its rows as lists of floats (at_floats)
 
     def _chunk(self, j: int) -> np.ndarray:
         ch = self._local.get(j)
@@ -167,3 +168,23 @@ class UniformGrid:
         w = lagrange6_weights(s)
         return w[0] * ch[i - 2] + w[1] * ch[i - 1] + w[2] * ch[i] + w[3] * ch[i + 1] + w[4] * ch[i + 2] + \
             w[5] * ch[i + 3]
+
+    def at_floats(self, t_s: float) -> tuple:
+        """:meth:`at` as a tuple of floats, bit-identical: the same products and left-to-right sums per column in
+        plain floats (numpy's scalar × array and array + array are elementwise IEEE operations), no arrays."""
+        x = float(t_s) / self.step_s
+        k = math.floor(x)
+        c = self.CHUNK
+        j = k // c
+        i = k - (j * c - 2)
+        rows = self._local_rows.get(j)
+        if rows is None:
+            if len(self._local_rows) >= 4:
+                self._local_rows.clear()
+            rows = self._local_rows[j] = self._chunk(j).tolist()
+        s = x - k
+        if s == 0.0:
+            return tuple(rows[i])
+        w0, w1, w2, w3, w4, w5 = lagrange6_weights(s)
+        return tuple([w0 * a + w1 * b + w2 * d + w3 * e + w4 * f + w5 * g
+                      for a, b, d, e, f, g in zip(rows[i - 2], rows[i - 1], rows[i], rows[i + 1], rows[i + 2], rows[i + 3])])

@@ -89,9 +89,24 @@ def _nonzero(v) -> bool:
     return x * x + y * y + z * z > 0.0
 
 
+def _flat(P) -> tuple:
+    """The state's form of the covariance: P (6×6) as a flat row-major tuple of 36 floats (a 6×6 array, e.g. of a
+    state saved by an older version or returned by the Python path, is converted; the numbers are the same)."""
+    return P if type(P) is tuple else tuple(np.ravel(np.asarray(P, dtype=float)).tolist())
+
+
+def _square(P) -> np.ndarray:
+    """P as a 6×6 array (the Python path's and the two-vector methods' form)."""
+    return np.array(P, dtype=float).reshape(6, 6)
+
+
+def _diag6(values) -> tuple:
+    return _flat(np.diag(values))
+
+
 def _blank_state():
     return {"t_s": None, "init": False, "q": (1.0, 0.0, 0.0, 0.0), "beta": (0.0, 0.0, 0.0),
-            "P": np.diag([_UNKNOWN_VAR] * 3 + [0.0] * 3), "omega_hat": (0.0, 0.0, 0.0),
+            "P": _diag6([_UNKNOWN_VAR] * 3 + [0.0] * 3), "omega_hat": (0.0, 0.0, 0.0),
             "t_mag_used": -math.inf, "t_sun_used": -math.inf, "sun_used": 0.0, "t_update_s": -1.0,
             "nis_mag": 0.0, "nis_sun": 0.0}
 
@@ -105,15 +120,20 @@ class AttitudeEstimator(Tentative):
         self.params = params
         self.reference = OnboardReference(params.tle_line1, params.tle_line2, params.start_epoch)
         self._nav = nav_kernels.kernels()     # the C kernels, or None: the Python path (chosen once)
+        # the MEKF kernels on this model's own argument buffer (plain floats in and out)
+        self._mekf = nav_kernels.MekfBuffers(self._nav) if self._nav is not None else None
         s = _blank_state()
         if params.method == "mekf":
-            s["P"] = np.diag([_UNKNOWN_VAR] * 3 + [params.sigma_bias0_radps ** 2] * 3)
+            s["P"] = _diag6([_UNKNOWN_VAR] * 3 + [params.sigma_bias0_radps ** 2] * 3)
         super().__init__(s)
 
     # -- measurement noise -------------------------------------------------------
     def sigma_mag_rad(self, b_meas_B) -> float:
+        """σ of the field direction (rad): √((σ_B/|b|)² + σ_model²), |b| as np.linalg.norm computes it for a
+        vector (√(x·x), numpy's dot: kept, it is the reference; without linalg.norm's generic checks)."""
         p = self.params
-        return math.sqrt((p.sigma_mag_T / float(np.linalg.norm(b_meas_B))) ** 2 + p.sigma_mag_model_rad ** 2)
+        x = np.array(b_meas_B, dtype=float)
+        return math.sqrt((p.sigma_mag_T / math.sqrt(x.dot(x))) ** 2 + p.sigma_mag_model_rad ** 2)
 
     # -- one evaluation ------------------------------------------------------------
     def _evaluate(self, st, t_s, inputs):
@@ -130,21 +150,24 @@ class AttitudeEstimator(Tentative):
         p = self.params
         new = dict(st, t_s=t_s)
         tol = time_tolerance(t_s)
-        # new measurements (each used once), in time order
-        events = []
+        # new measurements (each used once), in time order (the field sample first at equal times)
         b_nonzero = _nonzero(b_m)
-        if t_b >= 0.0 and t_b > st["t_mag_used"] + tol and b_nonzero:
-            events.append((t_b, "mag"))
-        if t_sun >= 0.0 and t_sun > st["t_sun_used"] + tol and s_ok and _nonzero(s_m):
-            events.append((t_sun, "sun"))
-        events.sort()
+        mag_new = t_b >= 0.0 and t_b > st["t_mag_used"] + tol and b_nonzero
+        sun_new = t_sun >= 0.0 and t_sun > st["t_sun_used"] + tol and s_ok and _nonzero(s_m)
+        if mag_new:
+            events = (((t_b, "mag"), (t_sun, "sun")) if t_b <= t_sun else ((t_sun, "sun"), (t_b, "mag"))) \
+                if sun_new else ((t_b, "mag"),)
+        else:
+            events = ((t_sun, "sun"),) if sun_new else ()
         t_prev = st["t_s"] if st["t_s"] is not None else t_s
-        q, beta, P = st["q"], st["beta"], st["P"]      # never modified in place: each step returns new arrays
+        q, beta, P = st["q"], st["beta"], st["P"]      # never modified in place: each step returns new values
         bias_var = p.sigma_bias0_radps ** 2
-        sun_used = 0.0 if any(k == "mag" for _, k in events) else st["sun_used"]
-        for t_k, kind in events + [(t_s, "end")]:
+        sun_used = 0.0 if mag_new else st["sun_used"]
+        init = st["init"]
+        mekf_method = p.method == "mekf"
+        for t_k, kind in events + ((t_s, "end"),):
             t_k = min(max(t_k, t_prev), t_s)
-            if new["init"]:
+            if init:
                 q, P = self._propagate(q, beta, P, w_m, t_k - t_prev, bias_var)
                 t_prev = t_k
             if kind == "end":
@@ -155,42 +178,48 @@ class AttitudeEstimator(Tentative):
                 new["t_sun_used"] = t_k
             paired = s_ok and t_sun >= 0.0 and t_b >= 0.0 and b_nonzero and \
                 abs(t_b - t_sun) <= p.pair_window_s + tol
-            if paired and (not new["init"] or (kind == "mag" and p.method != "mekf")):
+            if paired and (not init or (kind == "mag" and not mekf_method)):
                 q, P = self._fix(b_m, s_m, t_b, beta, P)      # initialisation, or a TRIAD/QUEST fix
-                if not new["init"]:
-                    new["init"] = True
+                if not init:
+                    new["init"] = init = True
                     beta = np.zeros(3)
                 t_prev = t_k
                 new["t_update_s"], sun_used = t_k, 1.0
                 continue
-            if new["init"] and p.method == "mekf":
-                ref = self.reference.at(t_k)
+            if init and mekf_method:
+                _, b_ref, sun_ref, _ = self.reference.at_floats(t_k)
                 if kind == "mag":
-                    q, beta, P, nis = mekf.update_vector(q, beta, P, b_m, ref["b_N_T"], self.sigma_mag_rad(b_m),
-                                                         nav=self._nav)
-                    new["nis_mag"] = nis
+                    q, beta, P, new["nis_mag"] = self._update(q, beta, P, b_m, b_ref, self.sigma_mag_rad(b_m))
                 else:
-                    q, beta, P, nis = mekf.update_vector(q, beta, P, s_m, ref["sun_N_unit"], p.sigma_sun_rad,
-                                                         nav=self._nav)
-                    new["nis_sun"] = nis
+                    q, beta, P, new["nis_sun"] = self._update(q, beta, P, s_m, sun_ref, p.sigma_sun_rad)
                     sun_used = 1.0
                 new["t_update_s"] = t_k
-        q = tuple(q.tolist()) if type(q) is np.ndarray else tuple(map(float, q))
-        beta = tuple(beta.tolist()) if type(beta) is np.ndarray else tuple(map(float, beta))
-        new.update(q=q, beta=beta, P=P, sun_used=sun_used,
-                   omega_hat=(w_m[0] - beta[0], w_m[1] - beta[1], w_m[2] - beta[2]) if new["init"] else (0.0, 0.0, 0.0))
+        q = q if type(q) is tuple else tuple(q.tolist()) if type(q) is np.ndarray else tuple(map(float, q))
+        beta = beta if type(beta) is tuple else tuple(beta.tolist()) if type(beta) is np.ndarray else \
+            tuple(map(float, beta))
+        new.update(q=q, beta=beta, P=_flat(P), sun_used=sun_used,
+                   omega_hat=(w_m[0] - beta[0], w_m[1] - beta[1], w_m[2] - beta[2]) if init else (0.0, 0.0, 0.0))
         return new
 
     def _propagate(self, q, beta, P, w_m, dt, bias_var):
+        """(q̂, P) after dt (mekf.propagate; the kernels on flat P, the Python path on P as a 6×6 array)."""
         p = self.params
         if dt <= 0.0:
             return q, P
         if p.method == "mekf":
-            return mekf.propagate(q, beta, P, w_m, dt, p.gyro_arw_var_rad2ps, p.gyro_rrw_var_rad2ps3, nav=self._nav)
+            if self._mekf is not None:
+                return self._mekf.propagate(q, beta, _flat(P), w_m, dt, p.gyro_arw_var_rad2ps, p.gyro_rrw_var_rad2ps3)
+            return mekf.propagate(q, beta, _square(P), w_m, dt, p.gyro_arw_var_rad2ps, p.gyro_rrw_var_rad2ps3, nav=None)
         # two-vector methods: raw gyro, the unestimated bias grows the attitude uncertainty by (σ_β0 Δt)²
-        q2, P2 = mekf.propagate(q, (0.0, 0.0, 0.0), P, w_m, dt, p.gyro_arw_var_rad2ps, 0.0, nav=self._nav)
+        q2, P2 = mekf.propagate(q, (0.0, 0.0, 0.0), _square(P), w_m, dt, p.gyro_arw_var_rad2ps, 0.0, nav=self._nav)
         P2[:3, :3] += bias_var * dt * dt * np.eye(3)
         return q2, P2
+
+    def _update(self, q, beta, P, b_m, r_N, sigma_rad):
+        """mekf.update_vector (the kernels on flat P, the Python path on P as a 6×6 array)."""
+        if self._mekf is not None:
+            return self._mekf.update(q, beta, _flat(P), b_m, r_N, sigma_rad)
+        return mekf.update_vector(q, beta, _square(P), b_m, r_N, sigma_rad, nav=None)
 
     def _fix(self, b_m, s_m, t_b, beta, P):
         """Two-vector attitude at the field sample time and its covariance block."""
@@ -203,7 +232,7 @@ class AttitudeEstimator(Tentative):
         else:
             q = triad(b_m, s_m, ref["b_N_T"], ref["sun_N_unit"])
         A = quaternion.to_dcm(q)
-        P = np.array(P, dtype=float)
+        P = _square(P)
         P[:3, :] = 0.0
         P[:, :3] = 0.0
         P[:3, :3] = mekf.fisher_attitude_covariance([A @ ref["b_N_T"], A @ ref["sun_N_unit"]],
@@ -232,11 +261,15 @@ class AttitudeEstimator(Tentative):
         cached = self.__dict__.get("_output_floats")
         if cached is not None and cached[0] is s:
             return cached[1]
-        P = np.asarray(s["P"]).tolist()
-        s3 = tuple(3.0 * math.sqrt(max(P[i][i], 0.0)) for i in range(6))   # 3σ (a negative rounding residue: 0)
-        out = {"q_hat_BN": tuple(map(float, s["q"])), "omega_hat_BN_B": tuple(map(float, s["omega_hat"])),
-               "bias_hat_B": tuple(map(float, s["beta"])), "sigma3_att_B": s3[:3], "sigma3_bias_B": s3[3:],
-               "P_att": (P[0][0], P[1][1], P[2][2], P[0][1], P[0][2], P[1][2]),
+        P = _flat(s["P"])
+        d = (P[0], P[7], P[14], P[21], P[28], P[35])
+        # 3σ (a negative rounding residue: 0; `0.0 if 0.0 > x else x` is max(x, 0.0), NaN and -0.0 included)
+        s3 = tuple([3.0 * math.sqrt(0.0 if 0.0 > x else x) for x in d])
+        q, w, b = s["q"], s["omega_hat"], s["beta"]
+        out = {"q_hat_BN": q if type(q) is tuple else tuple(map(float, q)),
+               "omega_hat_BN_B": w if type(w) is tuple else tuple(map(float, w)),
+               "bias_hat_B": b if type(b) is tuple else tuple(map(float, b)), "sigma3_att_B": s3[:3],
+               "sigma3_bias_B": s3[3:], "P_att": (P[0], P[7], P[14], P[1], P[2], P[8]),
                "valid": 1.0 if s["init"] else 0.0, "sun_used": float(s["sun_used"]),
                "t_update_s": float(s["t_update_s"])}
         self._output_floats = (s, out)
@@ -245,4 +278,4 @@ class AttitudeEstimator(Tentative):
     @property
     def covariance(self) -> np.ndarray:
         """The full error-state covariance P (6×6) of the latest evaluation."""
-        return np.array(self.current["P"])
+        return _square(self.current["P"])

@@ -30,12 +30,23 @@ class OnboardReference:
         self._grid = ephemeris.UniformGrid(rows, ("onboard", tle_line1, tle_line2, start_epoch), step_s)
         self._cache_t = None
         self._cache = None
+        self._floats_t = None
+        self._floats = None
 
     def at(self, t_s: float) -> dict:
-        """{"r_N_m", "b_N_T", "sun_N_unit", "lit"} at time t_s (cached for the last time)."""
+        """{"r_N_m", "b_N_T", "sun_N_unit", "lit"} at time t_s (arrays; cached for the last time)."""
         if self._cache_t != t_s:
-            row = self._grid.at(t_s)
-            u, lit = ephemeris.sun_direction_and_shadow_one(row[0:3], row[6:9])
-            self._cache = {"r_N_m": row[0:3], "b_N_T": row[3:6], "sun_N_unit": u, "lit": lit}
+            r, b, u, lit = self.at_floats(t_s)
+            self._cache = {"r_N_m": np.array(r), "b_N_T": np.array(b), "sun_N_unit": np.array(u), "lit": lit}
             self._cache_t = t_s
         return self._cache
+
+    def at_floats(self, t_s: float) -> tuple:
+        """:meth:`at` as plain floats: (r_N_m, b_N_T, sun_N_unit) tuples of 3 floats and lit (cached for the last
+        time); the grid's interpolation (UniformGrid.at_floats) and the Sun direction in plain floats."""
+        if self._floats_t != t_s:
+            row = self._grid.at_floats(t_s)
+            u, lit = ephemeris.sun_direction_and_shadow_floats(*row[0:3], *row[6:9])
+            self._floats = (row[0:3], row[3:6], u, lit)
+            self._floats_t = t_s
+        return self._floats
