@@ -148,58 +148,66 @@ class AttitudeEstimator(Tentative):
         s_m = finite_floats("sun_meas_B", inputs[3])
         s_ok = s_valid >= 0.5
         p = self.params
-        new = dict(st, t_s=t_s)
         tol = time_tolerance(t_s)
         # new measurements (each used once), in time order (the field sample first at equal times)
         b_nonzero = _nonzero(b_m)
-        mag_new = t_b >= 0.0 and t_b > st["t_mag_used"] + tol and b_nonzero
-        sun_new = t_sun >= 0.0 and t_sun > st["t_sun_used"] + tol and s_ok and _nonzero(s_m)
+        t_mag_used, t_sun_used = st["t_mag_used"], st["t_sun_used"]
+        mag_new = t_b >= 0.0 and t_b > t_mag_used + tol and b_nonzero
+        sun_new = t_sun >= 0.0 and t_sun > t_sun_used + tol and s_ok and _nonzero(s_m)
         if mag_new:
-            events = (((t_b, "mag"), (t_sun, "sun")) if t_b <= t_sun else ((t_sun, "sun"), (t_b, "mag"))) \
-                if sun_new else ((t_b, "mag"),)
+            events = (((t_b, "mag"), (t_sun, "sun"), (t_s, "end")) if t_b <= t_sun else
+                      ((t_sun, "sun"), (t_b, "mag"), (t_s, "end"))) if sun_new else ((t_b, "mag"), (t_s, "end"))
         else:
-            events = ((t_sun, "sun"),) if sun_new else ()
+            events = ((t_sun, "sun"), (t_s, "end")) if sun_new else ((t_s, "end"),)
         t_prev = st["t_s"] if st["t_s"] is not None else t_s
         q, beta, P = st["q"], st["beta"], st["P"]      # never modified in place: each step returns new values
         bias_var = p.sigma_bias0_radps ** 2
         sun_used = 0.0 if mag_new else st["sun_used"]
-        init = st["init"]
+        init, t_update, nis_mag, nis_sun = st["init"], st["t_update_s"], st["nis_mag"], st["nis_sun"]
         mekf_method = p.method == "mekf"
-        for t_k, kind in events + ((t_s, "end"),):
-            t_k = min(max(t_k, t_prev), t_s)
+        kernel = self._mekf if mekf_method else None       # the MEKF's propagation on the kernels: called here
+        for t_k, kind in events:
+            t_k = t_prev if t_prev > t_k else t_k           # min(max(t_k, t_prev), t_s)
+            t_k = t_s if t_s < t_k else t_k
             if init:
-                q, P = self._propagate(q, beta, P, w_m, t_k - t_prev, bias_var)
+                dt = t_k - t_prev
+                if kernel is not None and dt > 0.0:
+                    q, P = kernel.propagate(q, beta, P if type(P) is tuple else _flat(P), w_m, dt,
+                                            p.gyro_arw_var_rad2ps, p.gyro_rrw_var_rad2ps3)
+                else:
+                    q, P = self._propagate(q, beta, P, w_m, dt, bias_var)
                 t_prev = t_k
             if kind == "end":
                 break
             if kind == "mag":
-                new["t_mag_used"] = t_k
+                t_mag_used = t_k
             else:
-                new["t_sun_used"] = t_k
-            paired = s_ok and t_sun >= 0.0 and t_b >= 0.0 and b_nonzero and \
-                abs(t_b - t_sun) <= p.pair_window_s + tol
-            if paired and (not init or (kind == "mag" and not mekf_method)):
+                t_sun_used = t_k
+            if (not init or (kind == "mag" and not mekf_method)) and s_ok and t_sun >= 0.0 and t_b >= 0.0 and \
+                    b_nonzero and abs(t_b - t_sun) <= p.pair_window_s + tol:    # a field and a Sun sample paired
                 q, P = self._fix(b_m, s_m, t_b, beta, P)      # initialisation, or a TRIAD/QUEST fix
                 if not init:
-                    new["init"] = init = True
+                    init = True
                     beta = np.zeros(3)
                 t_prev = t_k
-                new["t_update_s"], sun_used = t_k, 1.0
+                t_update, sun_used = t_k, 1.0
                 continue
             if init and mekf_method:
                 _, b_ref, sun_ref, _ = self.reference.at_floats(t_k)
                 if kind == "mag":
-                    q, beta, P, new["nis_mag"] = self._update(q, beta, P, b_m, b_ref, self.sigma_mag_rad(b_m))
+                    q, beta, P, nis_mag = self._update(q, beta, P, b_m, b_ref, self.sigma_mag_rad(b_m))
                 else:
-                    q, beta, P, new["nis_sun"] = self._update(q, beta, P, s_m, sun_ref, p.sigma_sun_rad)
+                    q, beta, P, nis_sun = self._update(q, beta, P, s_m, sun_ref, p.sigma_sun_rad)
                     sun_used = 1.0
-                new["t_update_s"] = t_k
+                t_update = t_k
         q = q if type(q) is tuple else tuple(q.tolist()) if type(q) is np.ndarray else tuple(map(float, q))
         beta = beta if type(beta) is tuple else tuple(beta.tolist()) if type(beta) is np.ndarray else \
             tuple(map(float, beta))
-        new.update(q=q, beta=beta, P=_flat(P), sun_used=sun_used,
-                   omega_hat=(w_m[0] - beta[0], w_m[1] - beta[1], w_m[2] - beta[2]) if init else (0.0, 0.0, 0.0))
-        return new
+        # the keys of _blank_state, in its order
+        return {"t_s": t_s, "init": init, "q": q, "beta": beta, "P": P if type(P) is tuple else _flat(P),
+                "omega_hat": (w_m[0] - beta[0], w_m[1] - beta[1], w_m[2] - beta[2]) if init else (0.0, 0.0, 0.0),
+                "t_mag_used": t_mag_used, "t_sun_used": t_sun_used, "sun_used": sun_used, "t_update_s": t_update,
+                "nis_mag": nis_mag, "nis_sun": nis_sun}
 
     def _propagate(self, q, beta, P, w_m, dt, bias_var):
         """(q̂, P) after dt (mekf.propagate; the kernels on flat P, the Python path on P as a 6×6 array)."""
