@@ -5,6 +5,8 @@ times) and every variable value.
 """
 from __future__ import annotations
 
+import operator
+
 from pythonfmu.default_experiment import DefaultExperiment
 
 from ..common.interface import P_ATT
@@ -13,7 +15,8 @@ from .estimator import METHODS, EstimatorParameters
 from .fmu_values import estimator_from_values
 
 
-_P_ATT_NAMES = tuple((f"P_att_{suffix}", i) for suffix, i in P_ATT)
+_P_ATT_NAMES = tuple(f"P_att_{suffix}" for suffix, _ in P_ATT)
+_P_ATT_ENTRIES = operator.itemgetter(*(i for _, i in P_ATT))      # their entries of the model's P_att
 
 
 class CubeSatEstimator(SampledModelSlave):
@@ -29,8 +32,7 @@ class CubeSatEstimator(SampledModelSlave):
 
     def publish(self):
         super().publish()
-        p = self.model.output_floats()["P_att"]
-        self.values.update((name, p[i]) for name, i in _P_ATT_NAMES)
+        self.values.update(zip(_P_ATT_NAMES, _P_ATT_ENTRIES(self.model.output_floats()["P_att"])))
 
     def parameter_starts(self):
         d = EstimatorParameters()
