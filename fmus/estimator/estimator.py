@@ -270,9 +270,12 @@ class AttitudeEstimator(Tentative):
         if cached is not None and cached[0] is s:
             return cached[1]
         P = _flat(s["P"])
-        d = (P[0], P[7], P[14], P[21], P[28], P[35])
+        d0, d1, d2, d3, d4, d5 = P[0], P[7], P[14], P[21], P[28], P[35]
         # 3σ (a negative rounding residue: 0; `0.0 if 0.0 > x else x` is max(x, 0.0), NaN and -0.0 included)
-        s3 = tuple([3.0 * math.sqrt(0.0 if 0.0 > x else x) for x in d])
+        sqrt = math.sqrt
+        s3 = (3.0 * sqrt(0.0 if 0.0 > d0 else d0), 3.0 * sqrt(0.0 if 0.0 > d1 else d1),
+              3.0 * sqrt(0.0 if 0.0 > d2 else d2), 3.0 * sqrt(0.0 if 0.0 > d3 else d3),
+              3.0 * sqrt(0.0 if 0.0 > d4 else d4), 3.0 * sqrt(0.0 if 0.0 > d5 else d5))
         q, w, b = s["q"], s["omega_hat"], s["beta"]
         out = {"q_hat_BN": q if type(q) is tuple else tuple(map(float, q)),
                "omega_hat_BN_B": w if type(w) is tuple else tuple(map(float, w)),
