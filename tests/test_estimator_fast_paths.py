@@ -20,7 +20,7 @@ from fmus.estimator import mekf
 from fmus.estimator.estimator import AttitudeEstimator, EstimatorParameters
 from fmus.estimator.reference import OnboardReference
 
-from tests.test_nav_kernels import _random_spd, _same
+from tests.test_nav_kernels import _random_mekf_case, _same
 
 
 @pytest.fixture(scope="module")
@@ -79,16 +79,11 @@ def test_onboard_reference_floats_equal_the_array_form():
 
 def test_mekf_buffers_equal_the_kernels_and_the_python_path(nav):
     """One buffer reused for many calls (nothing of a call leaks into the next): == the per-call bindings and
-    the plain-float Python path, on random states and on the filter's own sequence."""
+    the plain-float Python path, on random states, each update on the propagated state."""
     ws = nav_kernels.MekfBuffers(nav)
     rng = np.random.default_rng(4)
     for k in range(300):
-        q = rng.normal(size=4)
-        q /= np.linalg.norm(q)
-        beta = rng.normal(0.0, 1e-4, 3)
-        P = _random_spd(rng, 10.0 ** rng.uniform(-5, -1))
-        w = rng.normal(0.0, [1e-7, 1e-3, 0.1][k % 3], 3)
-        dt = float(rng.choice([0.5, 10.0, 70.0]))
+        q, beta, P, w, dt = _random_mekf_case(rng, k)
         qt, bt, Pt, wt = tuple(q.tolist()), tuple(beta.tolist()), tuple(P.ravel().tolist()), tuple(w.tolist())
         q1, P1 = ws.propagate(qt, bt, Pt, wt, dt, 1e-7, 1e-12)
         assert type(q1) is tuple and len(q1) == 4 and type(P1) is tuple and len(P1) == 36

@@ -174,17 +174,22 @@ def _random_spd(rng, scale):
     return A @ A.T + np.diag(np.full(6, 1e-3)) * scale ** 2
 
 
+def _random_mekf_case(rng, k):
+    """A random (q̂, β̂, P, ω_m, Δt) for the MEKF kernels; |ω̂|Δt below and above 1e-4 (both Φ branches) by k % 3."""
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    beta = rng.normal(0.0, 1e-4, 3)
+    P = _random_spd(rng, 10.0 ** rng.uniform(-5, -1))
+    w = rng.normal(0.0, [1e-7, 1e-3, 0.1][k % 3], 3)
+    return q, beta, P, w, float(rng.choice([0.5, 10.0, 70.0]))
+
+
 def test_mekf_kernels_equal_the_plain_float_path(nav):
     """propagate (series and closed-form Φ) and update_vector on random states; an independent check of
     the plain-float path itself: numpy's products to rounding."""
     rng = np.random.default_rng(11)
     for k in range(300):
-        q = rng.normal(size=4)
-        q /= np.linalg.norm(q)
-        beta = rng.normal(0.0, 1e-4, 3)
-        P = _random_spd(rng, 10.0 ** rng.uniform(-5, -1))
-        w = rng.normal(0.0, [1e-7, 1e-3, 0.1][k % 3], 3)                 # |ω̂|Δt below and above 1e-4
-        dt = float(rng.choice([0.5, 10.0, 70.0]))
+        q, beta, P, w, dt = _random_mekf_case(rng, k)
         a = mekf.propagate(q, beta, P, w, dt, 1e-7, 1e-12, nav=nav)
         b = mekf.propagate(q, beta, P, w, dt, 1e-7, 1e-12, nav=None)
         _same(a, b)
