@@ -169,6 +169,24 @@ def multiply_scalar(a, b) -> tuple:
             w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2)
 
 
+def normalize_scalar(q) -> tuple:
+    """Scalar :func:`normalize` of a 4-sequence of floats: q/|q| as a tuple of the same floats (|q|² summed
+    left to right, as np.linalg.norm sums one quaternion: tests/test_control_fast_paths.py); the same
+    ValueError for a zero or non-finite q."""
+    w, x, y, z = q
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (math.isfinite(w) and math.isfinite(x) and math.isfinite(y) and math.isfinite(z)) or n == 0.0:
+        raise ValueError(f"quaternion {[w, x, y, z]} cannot be normalised")
+    return (w / n, x / n, y / n, z / n)
+
+
+def error_angle_rad_w(w_err: float):
+    """:func:`error_angle_rad` of one error quaternion from its scalar part w_err (a float): the same value
+    (NumPy's arccos, which is not libm's on every machine), as a NumPy float."""
+    a = abs(w_err)
+    return 2.0 * np.arccos(1.0 if a > 1.0 else a)
+
+
 def error_angle_rad_scalar(q_d, q) -> float:
     """Scalar :func:`error_angle_rad` of :func:`error_quaternion` (q_d, q) for a unit q_d (rad).
 

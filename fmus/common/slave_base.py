@@ -91,6 +91,10 @@ MAX_STRING_CHARS = 1_000_000
 TIME_TOLERANCE = 1e-9
 
 
+#: (prefix, size) -> the variable names of a vector (set_vector)
+_VECTOR_NAMES: dict = {}
+
+
 class ModelInputError(ValueError):
     """Bad parameter or input; the message names the variable and its value."""
 
@@ -187,6 +191,9 @@ class CubeSatSlave(Fmi2Slave):
         self.init_values = None
         #: name -> (min, max) of every Real that declares a range (all numeric parameters)
         self.ranges: dict = {}
+        #: tuple of value references -> (itemgetter of their names, single?) / their names (fmi2Get/SetReal)
+        self._real_getters: dict = {}
+        self._real_setters: dict = {}
 
     # -- registration ---------------------------------------------------------
     def add_real(self, name, unit, description, causality, start=0.0, variability=None, initial=None,
@@ -352,30 +359,37 @@ class CubeSatSlave(Fmi2Slave):
 
     def _get_real(self, vrs):
         key = tuple(vrs)
-        getters = self.__dict__.setdefault("_real_getters", {})
-        getter = getters.get(key)
+        getter = self._real_getters.get(key)
         if getter is None:  # one itemgetter per distinct list of references (a master reuses its lists)
             names = self._real_names()
             try:
                 keys = [names[vr] for vr in vrs]
             except KeyError as exc:
                 raise TypeError(f"Variable with valueReference={exc.args[0]} is not of type Real!") from None
-            getter = getters[key] = (operator.itemgetter(*keys), len(keys) == 1)
+            getter = self._real_getters[key] = (operator.itemgetter(*keys), len(keys) == 1)
         self.before_get()
         got = getter[0](self.values)
-        return [float(got)] if getter[1] else [float(x) for x in got]
+        return [float(got)] if getter[1] else list(map(float, got))
 
     def _set_real(self, vrs, values):
-        names = self.__dict__.get("_vr_settable_reals")
-        if names is None:  # built once: the Reals that are not outputs
-            names = self._vr_settable_reals = {vr: n for vr, n in self._real_names().items()
-                                               if self.vars[vr].causality != Fmi2Causality.output}
-        store = self.values
-        for vr, value in zip(vrs, values):
-            name = names.get(vr)
-            if name is None:
-                raise TypeError(f"Variable with valueReference={vr} is not a settable Real")
-            store[name] = value
+        key = tuple(vrs)
+        keys = self._real_setters.get(key)
+        if keys is None:  # the names of a list of references that are all settable Reals, kept like the getters
+            names = self.__dict__.get("_vr_settable_reals")
+            if names is None:  # built once: the Reals that are not outputs
+                names = self._vr_settable_reals = {vr: n for vr, n in self._real_names().items()
+                                                   if self.vars[vr].causality != Fmi2Causality.output}
+            if all(vr in names for vr in key):
+                keys = self._real_setters[key] = tuple(names[vr] for vr in key)
+            else:  # store up to the first bad reference, then raise (as always)
+                store = self.values
+                for vr, value in zip(vrs, values):
+                    name = names.get(vr)
+                    if name is None:
+                        raise TypeError(f"Variable with valueReference={vr} is not a settable Real")
+                    store[name] = value
+        if keys is not None:
+            self.values.update(zip(keys, values))
         self.after_set(None)
 
     def _get_value(self, name):
@@ -396,8 +410,11 @@ class CubeSatSlave(Fmi2Slave):
         return list(vector(self.values, prefix, n))
 
     def set_vector(self, prefix, vec):
-        for c, v in zip(COMPONENTS[len(vec)], vec):
-            self.values[f"{prefix}_{c}"] = float(v)
+        key = (prefix, len(vec))
+        names = _VECTOR_NAMES.get(key)
+        if names is None:
+            names = _VECTOR_NAMES[key] = tuple(f"{prefix}_{c}" for c in COMPONENTS[len(vec)])
+        self.values.update(zip(names, map(float, vec)))
 
     def check_finite_inputs(self, names):
         for n in names:

@@ -25,3 +25,14 @@ def error_vector(q_err, convention: str) -> np.ndarray:
     if convention == "shortest":
         return q_err[1:] * (-1.0 if q_err[0] < 0.0 else 1.0)
     raise ValueError(f"error_sign={convention!r}: must be one of {ERROR_SIGNS}")
+
+
+def error_vector_floats(q_err, convention: str) -> tuple:
+    """:func:`error_vector` of a 4-sequence of floats, as a tuple of floats (the same values)."""
+    w, x, y, z = q_err
+    if convention == "raw":
+        return (x, y, z)
+    if convention == "shortest":
+        sign = -1.0 if w < 0.0 else 1.0
+        return (x * sign, y * sign, z * sign)
+    raise ValueError(f"error_sign={convention!r}: must be one of {ERROR_SIGNS}")

@@ -37,6 +37,9 @@ def saturate(m_B_Am2, m_max_Am2: float, style: str = "clip") -> np.ndarray:
     """
     m = np.asarray(m_B_Am2, dtype=float)
     if style == "clip":
+        if m.shape == (3,) and type(m_max_Am2) is float and m_max_Am2 > 0.0:   # np.clip in floats: the same values
+            lo = -m_max_Am2
+            return np.array([m_max_Am2 if c > m_max_Am2 else (lo if c < lo else c) for c in m.tolist()])
         return np.clip(m, -m_max_Am2, m_max_Am2)
     if style == "scale":
         peak = float(np.max(np.abs(m)))

@@ -19,7 +19,7 @@ import numpy as np
 from ..common import quaternion as quat
 from ..common.naming import vector
 from .duty_cycle import DutyCycle
-from .error_vector import ERROR_SIGNS, error_vector
+from .error_vector import ERROR_SIGNS, error_vector_floats
 from .projection import SATURATION_STYLES, dipole_from_torque, saturate
 
 _ZERO3 = np.zeros(3)
@@ -115,8 +115,12 @@ class SampledController:
         time has moved on, the held dipole is final. Idempotent for a given
         (t, inputs). Non-finite inputs raise ValueError naming the input.
         """
-        inputs = tuple(float(x) for x in q_BN) + tuple(float(x) for x in omega_BN_B) + \
-            tuple(float(x) for x in b_B_T)
+        self.sample_flat(t_s, tuple(map(float, q_BN)) + tuple(map(float, omega_BN_B)) + tuple(map(float, b_B_T)))
+
+    def sample_flat(self, t_s: float, inputs) -> None:
+        """``sample`` with the inputs as one flat sequence: q_BN (4), omega_BN_B (3), b_B (3) (the FMU wrapper's
+        and the model-code adapter's path: no per-vector copies)."""
+        inputs = tuple(map(float, inputs))
         if len(inputs) != 10:
             raise ValueError(f"inputs={inputs}: expected q_BN (4), omega_BN_B (3), b_B (3)")
         if not math.isfinite(sum(inputs)):        # fast check; a finite sum can only come from finite inputs
@@ -128,7 +132,7 @@ class SampledController:
         s = self.state
         k, on, t_next = self.cycle.phase(t_s)
         if k != s.last_cycle or (s.t_measured_s == t_s and inputs != s.measured_inputs):
-            self._measure(np.array(inputs[:4]), np.array(inputs[4:7]), np.array(inputs[7:]))
+            self._measure(inputs[:4], inputs[4:7], inputs[7:])
             s.last_cycle = k
             s.t_measured_s = t_s
             s.measured_inputs = inputs
@@ -136,8 +140,17 @@ class SampledController:
         s.t_next_switch_s = t_next
 
     def _measure(self, q, w, b) -> None:
+        """The measurement at a cycle's start from q_BN (4), omega_BN_B (3) and b_B (3), sequences of floats.
+
+        Plain floats around the law, with numpy's operations in numpy's order (the same results as the
+        array forms quat.normalize / error_quaternion / error_vector / saturate / error_angle_rad:
+        tests/test_control_fast_paths.py); the law sees numpy arrays as always, unless it has
+        ``torque_floats`` (the same torque from floats, PDLaw).
+        """
         s = self.state
-        if not np.any(q) and not np.any(b):
+        qw, qx, qy, qz = q
+        bx, by, bz = b
+        if not (qw or qx or qy or qz) and not (bx or by or bz):
             # Nothing exchanged yet: a host that starts every connector at 0 (FMPy's SSP simulator)
             # sends q_BN = 0 and b_B = 0 before the first plant output. Treated like the zero field
             # (docs/fmu_semantics.md): zero dipole (and the zero-field warning), no attitude error.
@@ -148,14 +161,20 @@ class SampledController:
             s.tau_des_B = np.zeros(3)
             s.diag = {}
             return
-        q_err = quat.error_quaternion(self.q_d, quat.normalize(q))
-        v_err = error_vector(q_err, self.settings.error_sign)
-        tau_des, diag = self.law.torque(v_err, w, q_err, b)
-        s.zero_field = not np.any(b)
-        m = dipole_from_torque(tau_des, b)
+        dw, dx, dy, dz = self.q_d.tolist()
+        q_err = quat.multiply_scalar((dw, -dx, -dy, -dz), quat.normalize_scalar(q))   # conj(q_d) ⊗ q/|q|
+        v_err = error_vector_floats(q_err, self.settings.error_sign)
+        b_arr = np.array(b)
+        torque_floats = getattr(self.law, "torque_floats", None)
+        if torque_floats is not None:
+            tau_des, diag = torque_floats(v_err, w, q_err, b)
+        else:
+            tau_des, diag = self.law.torque(np.array(v_err), np.array(w), np.array(q_err), b_arr)
+        s.zero_field = not (bx or by or bz)
+        m = dipole_from_torque(tau_des, b_arr)
         s.m_on_B = saturate(m, self.settings.m_max_Am2, self.settings.saturation)
-        s.q_err = q_err
-        s.theta_err_deg = math.degrees(float(quat.error_angle_rad(q_err)))
+        s.q_err = np.array(q_err)
+        s.theta_err_deg = math.degrees(float(quat.error_angle_rad_w(q_err[0])))
         s.tau_des_B = np.asarray(tau_des, dtype=float)
         s.diag = dict(diag)
 

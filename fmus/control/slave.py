@@ -24,6 +24,9 @@ from ..common.slave_base import CubeSatSlave, ModelInputError
 from .sampled_controller import Q_DESIRED_DEFAULT, _State
 
 #: parameter ranges shared by the controllers (the interface table's; re-exported)
+#: one component of a logged vector (format(c, ".9g"))
+_FMT_9G = "{:.9g}".format
+
 __all__ = ["ControllerSlave", "INERTIA_RANGE_KGM2", "MAX_PHASE_S", "MAX_DIPOLE_AM2"]
 
 
@@ -51,6 +54,9 @@ class ControllerSlave(CubeSatSlave):
         self._input_values = itemgetter(*names) if len(names) > 1 else (lambda v, n=names[0]: (v[n],))
         ends = [sum(p.size for p in self.inputs[:i + 1]) for i in range(len(self.inputs))]
         self._input_slices = tuple(zip([0] + ends[:-1], ends))
+        #: the inputs are what SampledController.sample_flat takes (q_BN, omega_BN_B, b_B): one flat tuple
+        self._flat_inputs = tuple((p.name, p.size) for p in self.inputs) == (("q_BN", 4), ("omega_BN_B", 3),
+                                                                             ("b_B", 3))
         #: False for a controller without an attitude target (B-dot): no q_d, error_sign, q_err, theta_err, tau_des
         self.pointing = any(p.name == "q_d" for p in rows)
         starts = {"q_d": Q_DESIRED_DEFAULT, "t_on_s": self.default_t_on_s, "t_off_s": self.default_t_off_s,
@@ -102,7 +108,10 @@ class ControllerSlave(CubeSatSlave):
     def _sample(self):
         st = self.controller.state
         before = (st.last_cycle, st.t_measured_s, st.measured_inputs)
-        self.controller.sample(self.time, *self._inputs())
+        if self._flat_inputs:
+            self.controller.sample_flat(self.time, self._input_values(self.values))
+        else:
+            self.controller.sample(self.time, *self._inputs())
         st = self.controller.state
         measured = (st.last_cycle, st.t_measured_s, st.measured_inputs) != before
         if measured:
@@ -127,7 +136,7 @@ class ControllerSlave(CubeSatSlave):
 
     @staticmethod
     def _fmt_vector(x):
-        return "[" + ", ".join(f"{c:.9g}" for c in x) + "]"
+        return "[" + ", ".join(map(_FMT_9G, x)) + "]"
 
     def describe_measurement(self, st) -> str:
         """The inputs and results of a measurement for the logEvents line (controllers may override)."""

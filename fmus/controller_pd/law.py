@@ -43,10 +43,23 @@ class PDLaw:
     def torque(self, v_err, omega_BN_B, q_err, b_B_T):
         return pd_torque(self.P, self.D, self._I, v_err, omega_BN_B), {}
 
+    def torque_floats(self, v_err, omega_BN_B, q_err, b_B_T):
+        """:meth:`torque` from 3-sequences of floats, τ_des as a tuple of the same floats (SampledController's
+        measurement; tests/test_control_fast_paths.py)."""
+        return pd_torque_floats(self.P, self.D, self._I.tolist(), v_err, omega_BN_B), {}
+
 
 def pd_torque(P, D, inertia_B, v_err, omega_BN_B) -> np.ndarray:
     """Eq 3.6 for given gains (shared by the fuzzy gain-scheduled PD)."""
     return -(P * inertia_B * v_err + D * inertia_B * omega_BN_B)
+
+
+def pd_torque_floats(P, D, inertia_B, v_err, omega_BN_B) -> tuple:
+    """:func:`pd_torque` in plain floats, elementwise in numpy's order: −((P·I_i)·v_i + (D·I_i)·ω_i)."""
+    ix, iy, iz = inertia_B
+    vx, vy, vz = v_err
+    wx, wy, wz = omega_BN_B
+    return (-(P * ix * vx + D * ix * wx), -(P * iy * vy + D * iy * wy), -(P * iz * vz + D * iz * wz))
 
 
 def make_pd_controller(P=1e-5, D=8e-3, inertia_kgm2=INERTIA_DEFAULT, **settings) -> SampledController:

@@ -719,8 +719,12 @@ class CubeSatPlant:
         Raises ValueError naming dt_s / m_cmd_B_Am2 for invalid inputs, and
         leaves the state untouched if the step fails (SGP4 error, non-finite state).
         """
-        dt = _scalar("dt_s", dt_s, positive=True)
-        m = torques.clip_dipole(_vec3("m_cmd_B_Am2", m_cmd_B_Am2), self._m_max)
+        self.do_step_checked(_scalar("dt_s", dt_s, positive=True), _vec3("m_cmd_B_Am2", m_cmd_B_Am2))
+
+    def do_step_checked(self, dt: float, m_cmd_B_Am2: tuple) -> None:
+        """:meth:`do_step` for inputs its caller has checked: dt a float > 0 (finite), the dipole a tuple of
+        three finite floats (the FMU wrapper checks both before; the same step)."""
+        m = torques.clip_dipole(m_cmd_B_Am2, self._m_max)
         n = self._substeps(dt)
         h = dt / n
         t0 = self._t

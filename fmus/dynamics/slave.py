@@ -8,6 +8,9 @@ warning the first time a commanded dipole exceeds m_max_Am2 (it is clipped).
 """
 from __future__ import annotations
 
+from math import isfinite
+from operator import itemgetter
+
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
@@ -19,6 +22,7 @@ from .plant import CubeSatPlant, PlantParameters
 _PORTS = INTERFACES["dynamics"]
 #: the commanded dipole input (m_cmd_B_x, _y, _z)
 _M_CMD = port("dynamics", "m_cmd_B").names
+_m_cmd = itemgetter(*_M_CMD)
 #: (FMU prefix, plant.outputs() key, unit, description, size) of the vector outputs (the interface table's)
 OUTPUTS = tuple((p.name, p.key, p.unit, p.description, p.size) for p in _PORTS
                 if p.causality == "output" and p.size > 1)
@@ -103,13 +107,18 @@ class CubeSatDynamics(CubeSatSlave):
         if self.plant is None:
             raise ModelInputError("do_step called before initialisation")
         self.check_step(current_time, step_size)
-        self.check_finite_inputs(_M_CMD)
         v = self.values
-        m = [float(v[n]) for n in _M_CMD]
-        if not self._clip_warned and max(abs(c) for c in m) > self.values["m_max_Am2"]:
-            self._clip_warned = True
-            self.log(f"{self.instance_name}: t = {current_time!r} s: m_cmd_B = {m} exceeds m_max_Am2 = "
-                     f"{self.values['m_max_Am2']!r} A.m2 and is clipped per axis (warned once)", Fmi2Status.warning)
-        self.plant.do_step(float(step_size), m)
+        mx, my, mz = _m_cmd(v)
+        if not (isfinite(mx) and isfinite(my) and isfinite(mz)):
+            self.check_finite_inputs(_M_CMD)            # raises, naming the input
+        m = (float(mx), float(my), float(mz))
+        if not self._clip_warned:
+            m_max = v["m_max_Am2"]
+            if abs(m[0]) > m_max or abs(m[1]) > m_max or abs(m[2]) > m_max:
+                self._clip_warned = True
+                self.log(f"{self.instance_name}: t = {current_time!r} s: m_cmd_B = {list(m)} exceeds m_max_Am2 = "
+                         f"{m_max!r} A.m2 and is clipped per axis (warned once)", Fmi2Status.warning)
+        # step_size is finite and > 0 (check_step) and m three finite floats: nothing for do_step to re-check
+        self.plant.do_step_checked(float(step_size), m)
         self._publish()
         return True

@@ -196,8 +196,7 @@ class ControllerCode:
         self._dirty = True
 
     def _sample(self):
-        u = self._u
-        self.ctrl.sample(self.time, u[0:4], u[4:7], u[7:10])
+        self.ctrl.sample_flat(self.time, self._u)    # q_BN, omega_BN_B, b_B: the inputs in their order
         self._dirty = False
 
     def _flat(self):

@@ -11,7 +11,8 @@ from __future__ import annotations
 import atexit
 import shutil
 import tempfile
-from ctypes import byref
+import functools
+from ctypes import CFUNCTYPE, byref, c_double, c_int, c_size_t, c_void_p, cast
 from pathlib import Path
 
 import sys
@@ -106,6 +107,7 @@ class FmuComponent:
         self.md, self.unzip_dir = _extracted(path)
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.log: list[tuple[int, str]] = []
+        self._do_step_call = None   # (fmi2DoStep without argtypes, instance, fmi2True), built at the first step
         self._echo_level = {"ok": 0, "warning": 1, "error": 3, "none": 9}[log_level]
         # FMPy's C logger proxy holds one callback per process: one shared logger
         # dispatches messages to the component by (unique) instance name.
@@ -197,7 +199,10 @@ class FmuComponent:
     def do_step(self, t: float, h: float):
         """fmi2DoStep through the ctypes function itself (FMPy's wrapper costs more than a sensor's step); a status
         above Warning raises FmuError with the FMU's last error, as the lifecycle calls."""
-        status = self.fmu._functions["fmi2DoStep"](self.fmu.component, t, h, 1)
+        call = self._do_step_call
+        if call is None:
+            call = self._do_step_call = _do_step_call(self.fmu)
+        status = call[0](call[1], c_double(t), c_double(h), call[2])
         if status > 1:
             what = f"doStep at t = {t} s"
             raise FmuError(f"{self.path.stem} FMU, {what}: {self.last_error() or f'status {status}'}", status, what)
@@ -222,15 +227,30 @@ def clear_extraction_cache():
     _EXTRACTED.clear()
 
 
+def _untyped(fn):
+    """The C function behind a ctypes function, callable without argtypes (arguments given as ctypes objects).
+
+    ctypes converts every argument of a function with argtypes through ``from_param`` (≈ 0.4 µs each);
+    called with ready-made ctypes objects and no argtypes, it passes them as they are (same C call)."""
+    return CFUNCTYPE(c_int)(cast(fn, c_void_p).value)
+
+
+def _do_step_call(fmu):
+    """(fmi2DoStep without argtypes, the instance as c_void_p, fmi2True as c_int) of an instantiated FMU2Slave."""
+    return _untyped(fmu._functions["fmi2DoStep"]), c_void_p(fmu.component), c_int(1)
+
+
 class RealPort:
     """fmi2GetReal/fmi2SetReal on a fixed list of variables with pre-built ctypes arrays.
 
-    Skips FMPy's per-call array construction; a status above Warning is raised as
-    FmuError with the FMU's last logged error, like FmuComponent's lifecycle calls.
+    Skips FMPy's per-call array construction: the C functions are called with their four arguments
+    (instance, value references, count, buffer) bound once as ctypes objects (``_untyped``), and a get
+    copies the buffer out through a memoryview. A status above Warning is raised as FmuError with the
+    FMU's last logged error, like FmuComponent's lifecycle calls.
     """
 
     def __init__(self, comp: FmuComponent, names):
-        from ctypes import c_double, c_uint
+        from ctypes import c_uint
 
         self.comp = comp
         self.names = list(names)
@@ -240,6 +260,11 @@ class RealPort:
         self._fmu = comp.fmu
         self._get = comp.fmu._functions["fmi2GetReal"]
         self._set = comp.fmu._functions["fmi2SetReal"]
+        args = (c_void_p(comp.fmu.component), self.vr, c_size_t(self.n), self.buf)
+        self._get_call = functools.partial(_untyped(self._get), *args)
+        self._set_call = functools.partial(_untyped(self._set), *args)
+        #: the buffer as doubles: tolist() gives the same floats as buf[:] at half the cost
+        self._doubles = memoryview(self.buf).cast("B").cast("d")
 
     def _check(self, status, what):
         if status > 1:
@@ -247,13 +272,13 @@ class RealPort:
             raise FmuError(f"{self.comp.path.stem} FMU, {what}: {msg}", status, what)
 
     def get(self) -> list:
-        status = self._get(self._fmu.component, self.vr, self.n, self.buf)
+        status = self._get_call()
         if status > 1:
             self._check(status, "fmi2GetReal")
-        return self.buf[:]
+        return self._doubles.tolist()
 
     def set(self, values) -> None:
         self.buf[:] = values
-        status = self._set(self._fmu.component, self.vr, self.n, self.buf)
+        status = self._set_call()
         if status > 1:
             self._check(status, "fmi2SetReal")
