@@ -72,6 +72,14 @@ class PlantKernel:
         self._grid = _EnvGrid(None, 0, 0, 0, 0.0, MU_E_M3PS2, R_EARTH_M ** 2, int(solar))   # torques.sunlit_fraction
         self._grid_addr = ctypes.addressof(self._grid)
         self._chunk_ptrs = (ctypes.c_void_p * 8)()
+        self._out_call = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(self._out_fn, ctypes.c_void_p).value)
+        self._out_args = (ctypes.c_void_p(self._pp), ctypes.c_void_p(), ctypes.c_void_p(self._out_addr))
+        self._grid_set = None         # (chunk pointer array address, chunk, env_step) last written into _grid
+        # ck_plant_step called on ctypes objects whose values step() updates: ctypes' argtypes conversion of eight
+        # arguments per call costs more than the Python around it (the same C call, the same arguments)
+        self._step_call = ctypes.CFUNCTYPE(ctypes.c_long)(ctypes.cast(self._step_fn, ctypes.c_void_p).value)
+        self._step_args = (ctypes.c_void_p(self._pp), ctypes.c_void_p(), ctypes.c_long(), _dbl(), ctypes.c_int(),
+                           _dbl(), _dbl(), ctypes.c_void_p(self._grid_addr))
 
     def _buffer(self, n_doubles: int) -> bytearray:
         """The io buffer for n_doubles: the kept one, grown as needed up to KEEP_DOUBLES; above, one for this call."""
@@ -136,8 +144,14 @@ class PlantKernel:
         for i, (_, addr) in enumerate(chunks):
             ptrs[i] = addr
         g = self._grid
-        g.chunks, g.j0, g.n_chunks, g.chunk, g.step = ctypes.addressof(ptrs), j0, len(chunks), chunk, env_step
-        failed = self._step_fn(self._pp, self._address(buf), n, h, per, t0, dt, self._grid_addr)
+        g.j0, g.n_chunks = j0, len(chunks)
+        if self._grid_set is None or self._grid_set[0] is not ptrs or self._grid_set[1:] != (chunk, env_step):
+            g.chunks, g.chunk, g.step = ctypes.addressof(ptrs), chunk, env_step
+            self._grid_set = (ptrs, chunk, env_step)
+        a = self._step_args            # (params, io buffer, n, h, per, t0, dt, grid)
+        a[1].value, a[2].value, a[3].value, a[4].value, a[5].value, a[6].value = \
+            self._address(buf), n, h, per, t0, dt
+        failed = self._step_call(*a)
         qw, qx, qy, qz, wx, wy, wz = _STATE.unpack_from(buf)
         end = _ROW.unpack_from(buf, off - 8 * _NCOL)
         self._release(buf)
@@ -148,7 +162,9 @@ class PlantKernel:
         lat_deg, lon_deg, alt_m), or None when one is not finite (the Python path then decides)."""
         buf = self._buf
         _OUT_IN.pack_into(buf, 0, *q, *row, *m)
-        if self._out_fn(self._pp, self._addr, self._out_addr):
+        a = self._out_args
+        a[1].value = self._addr
+        if self._out_call(*a):
             return None
         return _OUT.unpack_from(self._out_buf)
 

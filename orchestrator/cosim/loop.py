@@ -102,15 +102,26 @@ class LoopResult:
 
 
 def _gather(spec):
-    """Function building one component's input values from the outputs read at t."""
-    srcs = {a for a, _ in spec}
-    if len(srcs) == 1:
-        (a,) = srcs
-        idx = [b for _, b in spec]
-        lo = idx[0]
-        if idx == list(range(lo, lo + len(idx))):
-            hi = lo + len(idx)
-            return lambda ys: ys[a][lo:hi]
+    """Function building one component's input values from the outputs read at t.
+
+    ``spec``: (component, position) per input. Runs of consecutive positions of one component are
+    copied as slices (one run: the slice itself; two or three: the slices unpacked into a list).
+    """
+    runs = []                      # [component, first position, end]
+    for a, b in spec:
+        if runs and runs[-1][0] == a and runs[-1][2] == b:
+            runs[-1][2] = b + 1
+        else:
+            runs.append([a, b, b + 1])
+    if len(runs) == 1:
+        (a, lo, hi), = runs
+        return lambda ys: ys[a][lo:hi]
+    if len(runs) == 2:
+        (a, lo, hi), (c, lo2, hi2) = runs
+        return lambda ys: [*ys[a][lo:hi], *ys[c][lo2:hi2]]
+    if len(runs) == 3:
+        (a, lo, hi), (c, lo2, hi2), (d, lo3, hi3) = runs
+        return lambda ys: [*ys[a][lo:hi], *ys[c][lo2:hi2], *ys[d][lo3:hi3]]
     return lambda ys: [ys[a][b] for a, b in spec]
 
 
@@ -253,8 +264,7 @@ def _run(system, adapters, t_end, dt_out, record, on_row, progress, t_wall0, jac
         rec_pos[i].append((c, pos[i][p]))
     recorded = [i for i in range(n) if rec_pos[i]]
 
-    timers = {a.name: 0.0 for a in adapters}
-    names = [a.name for a in adapters]
+    timers = [0.0] * n             # wall time per component (s), by index
     t_master = t_log = 0.0
     times = []
     logs = [[] for _ in range(n)]
@@ -267,14 +277,14 @@ def _run(system, adapters, t_end, dt_out, record, on_row, progress, t_wall0, jac
         for i, read in src_read:
             ys[i] = read()
             t1 = clock()
-            timers[names[i]] += t1 - t0
+            timers[i] += t1 - t0
             t0 = t1
         for i, write, gather, read in chain_io:
             if write is not None:
                 write(gather(ys))
             ys[i] = read()
             t1 = clock()
-            timers[names[i]] += t1 - t0
+            timers[i] += t1 - t0
             t0 = t1
         for write, gather in writes_now:
             write(gather(ys))
@@ -304,7 +314,7 @@ def _run(system, adapters, t_end, dt_out, record, on_row, progress, t_wall0, jac
         for i, step in steppers:
             step(t, h)
             t4 = clock()
-            timers[names[i]] += t4 - t3
+            timers[i] += t4 - t3
             t3 = t4
         t = t_next
         if bar is not None:
@@ -317,7 +327,8 @@ def _run(system, adapters, t_end, dt_out, record, on_row, progress, t_wall0, jac
         for c, j in rec_pos[i]:
             columns[col_names[c]] = arr[:, j]
     columns = {"t_s": columns["t_s"], **{c: columns[c] for c in col_names}}
-    wall = {**timers, "master": t_master, "logging": t_log, "total": time.perf_counter() - t_wall0}
+    wall = {**{a.name: timers[i] for i, a in enumerate(adapters)}, "master": t_master, "logging": t_log,
+            "total": time.perf_counter() - t_wall0}
     return LoopResult(columns, wall)
 
 
