@@ -80,6 +80,7 @@ class FmuAdapter:
         reals = [v for v in self.comp.md.modelVariables if v.type == "Real"]
         self.inputs = tuple(v.name for v in reals if v.causality == "input")
         self.outputs = tuple(v.name for v in reals if v.causality == "output")
+        self.do_step = self.comp.do_step   # the loop calls it at every point: no forwarding call in between
 
     def initialize(self, start, t0: float, t_end: float) -> None:
         self.comp.initialize({**self.parameters, **start}, t0, t_end)
