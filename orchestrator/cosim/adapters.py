@@ -80,6 +80,7 @@ class FmuAdapter:
         reals = [v for v in self.comp.md.modelVariables if v.type == "Real"]
         self.inputs = tuple(v.name for v in reals if v.causality == "input")
         self.outputs = tuple(v.name for v in reals if v.causality == "output")
+        self.do_step = self.comp.do_step   # the loop calls it at every point: no forwarding call in between
 
     def initialize(self, start, t0: float, t_end: float) -> None:
         self.comp.initialize({**self.parameters, **start}, t0, t_end)
@@ -196,8 +197,7 @@ class ControllerCode:
         self._dirty = True
 
     def _sample(self):
-        u = self._u
-        self.ctrl.sample(self.time, u[0:4], u[4:7], u[7:10])
+        self.ctrl.sample_flat(self.time, self._u)    # q_BN, omega_BN_B, b_B: the inputs in their order
         self._dirty = False
 
     def _flat(self):
