@@ -102,15 +102,9 @@ class CoarseSunSensors(Tentative):
         sun_B, lit = self._truth_floats(t_s, q, float(q @ q), r_N_m)
         return np.array(sun_B), lit
 
-    def _sun_at(self, t_s: float):
-        """The geocentric Sun position (m) at t_s as 3 floats (a row of the grid; unpacking an array costs more)."""
-        row = self._sun.at(t_s)
-        return row.tolist() if type(row) is np.ndarray else row
-
     def _truth_floats(self, t_s: float, q, qq: float, r_N_m):
         """``truth`` with the Sun vector as a tuple of floats; q a float array (4,), qq = q @ q."""
-        sx, sy, sz = self._sun_at(t_s)
-        u_N, lit = ephemeris.sun_direction_and_shadow_floats(*map(float, r_N_m), float(sx), float(sy), float(sz))
+        u_N, lit = ephemeris.sun_direction_and_shadow_floats(*map(float, r_N_m), *self._sun.at_floats(t_s))
         return quaternion.rotate_to_body_scalar((q / math.sqrt(qq)).tolist(), u_N), lit
 
     def measure(self, sun_B, lit: float, noise) -> np.ndarray:
@@ -152,7 +146,7 @@ class CoarseSunSensors(Tentative):
             k = ks[-1]
             io[4] = qq
             io[5], io[6], io[7] = r
-            io[8], io[9], io[10] = self._sun_at(t_s)
+            io[8], io[9], io[10] = self._sun.at_floats(t_s)
             owner, z = self.noise.address(k, 1)
             ok = self._nav.sun_sensor_io(kb.par_a, kb.io_a, z)
             if ok >= 0:
