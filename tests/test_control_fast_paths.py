@@ -191,3 +191,11 @@ def test_cached_set_real_stores_and_rejects_as_before():
         assert [m.msg for m in s.log_queue] == [
             f"c: fmi2SetReal: TypeError('Variable with valueReference={vr['m_cmd_B_x']} is not a settable Real')"]
     assert tuple(bad) not in s._real_setters and not s.failed
+
+
+def test_error_quaternion_scalar_equals_error_quaternion():
+    rng = np.random.default_rng(13)
+    for q_d, q in zip(_random_quaternions(rng, 5000), _random_quaternions(rng, 5000)):
+        got = quat.error_quaternion_scalar(tuple(q_d.tolist()), tuple(q.tolist()))
+        assert all(type(c) is float for c in got)
+        assert _bits(got) == _bits(quat.error_quaternion(q_d, q))

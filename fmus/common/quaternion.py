@@ -169,6 +169,13 @@ def multiply_scalar(a, b) -> tuple:
             w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2)
 
 
+def error_quaternion_scalar(q_d, q) -> tuple:
+    """Scalar :func:`error_quaternion`: conj(q_d) ⊗ q for two 4-sequences of floats (thesis §3.1; the same
+    floats as the array form, whose conjugate multiplies by [1, −1, −1, −1])."""
+    w, x, y, z = q_d
+    return multiply_scalar((w, -x, -y, -z), q)
+
+
 def normalize_scalar(q) -> tuple:
     """Scalar :func:`normalize` of a 4-sequence of floats: q/|q| as a tuple of the same floats (|q|² summed
     left to right, as np.linalg.norm sums one quaternion: tests/test_control_fast_paths.py); the same

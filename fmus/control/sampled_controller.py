@@ -161,8 +161,7 @@ class SampledController:
             s.tau_des_B = np.zeros(3)
             s.diag = {}
             return
-        dw, dx, dy, dz = self.q_d.tolist()
-        q_err = quat.multiply_scalar((dw, -dx, -dy, -dz), quat.normalize_scalar(q))   # conj(q_d) ⊗ q/|q|
+        q_err = quat.error_quaternion_scalar(self.q_d.tolist(), quat.normalize_scalar(q))
         v_err = error_vector_floats(q_err, self.settings.error_sign)
         b_arr = np.array(b)
         torque_floats = getattr(self.law, "torque_floats", None)
