@@ -40,23 +40,19 @@ class SampledModelSlave(CubeSatSlave):
         rows = INTERFACES[self.kind]
         self.INPUTS = tuple(p for p in rows if p.causality == "input" and p.key is not None)
         self.OUTPUTS = tuple(p for p in rows if p.causality == "output" and p.key is not None)
-        # (variable name or names, size) of each input and (model key, variable names, size) of each output
-        self._in_names = tuple((p.name if p.size == 1 else tuple(p.names), p.size) for p in self.INPUTS)
-        self._out_names = tuple((p.key, p.name if p.size == 1 else tuple(p.names), p.size) for p in self.OUTPUTS)
         self._all_in_names = tuple(n for p in self.INPUTS for n in p.names)
-        # one itemgetter for every input variable, and the slices of its tuple that are the model's arguments
+        # one itemgetter for every input variable, and one cutting its tuple into the model's arguments: an index
+        # per scalar input, a slice per vector
         self._get_inputs = operator.itemgetter(*self._all_in_names) if len(self._all_in_names) > 1 else \
             (lambda v, n=self._all_in_names[0]: (v[n],))
-        cuts, i = [], 0
+        keys, i = [], 0
         for p in self.INPUTS:
-            cuts.append((i, p.size))
+            keys.append(i if p.size == 1 else slice(i, i + p.size))
             i += p.size
-        self._in_cuts = tuple(cuts)
-        # one itemgetter cutting that tuple into the arguments: an index per scalar, a slice per vector
-        keys = tuple(i if size == 1 else slice(i, i + size) for i, size in cuts)
         self._cut = operator.itemgetter(*keys) if len(keys) > 1 else (lambda x, k=keys[0]: (x[k],))
-        self._out_scalars = tuple((key, n) for key, n, size in self._out_names if size == 1)
-        self._out_vectors = tuple((key, n) for key, n, size in self._out_names if size != 1)
+        # (model key, variable name) of the scalar outputs and (model key, variable names) of the vector outputs
+        self._out_scalars = tuple((p.key, p.name) for p in self.OUTPUTS if p.size == 1)
+        self._out_vectors = tuple((p.key, tuple(p.names)) for p in self.OUTPUTS if p.size != 1)
         self.add_ports(rows, self.parameter_starts(), **self.description_fields)
 
     # -- to be provided ------------------------------------------------------------

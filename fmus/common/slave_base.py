@@ -379,17 +379,15 @@ class CubeSatSlave(Fmi2Slave):
             if names is None:  # built once: the Reals that are not outputs
                 names = self._vr_settable_reals = {vr: n for vr, n in self._real_names().items()
                                                    if self.vars[vr].causality != Fmi2Causality.output}
-            if all(vr in names for vr in key):
-                keys = self._real_setters[key] = tuple(names[vr] for vr in key)
-            else:  # store up to the first bad reference, then raise (as always)
+            if not all(vr in names for vr in key):  # store up to the first bad reference, then raise (as always)
                 store = self.values
                 for vr, value in zip(vrs, values):
                     name = names.get(vr)
                     if name is None:
                         raise TypeError(f"Variable with valueReference={vr} is not a settable Real")
                     store[name] = value
-        if keys is not None:
-            self.values.update(zip(keys, values))
+            keys = self._real_setters[key] = tuple(names[vr] for vr in key)
+        self.values.update(zip(keys, values))
         self.after_set(None)
 
     def _get_value(self, name):

@@ -165,17 +165,11 @@ class AttitudeEstimator(Tentative):
         sun_used = 0.0 if mag_new else st["sun_used"]
         init, t_update, nis_mag, nis_sun = st["init"], st["t_update_s"], st["nis_mag"], st["nis_sun"]
         mekf_method = p.method == "mekf"
-        kernel = self._mekf if mekf_method else None       # the MEKF's propagation on the kernels: called here
         for t_k, kind in events:
             t_k = t_prev if t_prev > t_k else t_k           # min(max(t_k, t_prev), t_s)
             t_k = t_s if t_s < t_k else t_k
             if init:
-                dt = t_k - t_prev
-                if kernel is not None and dt > 0.0:
-                    q, P = kernel.propagate(q, beta, P if type(P) is tuple else _flat(P), w_m, dt,
-                                            p.gyro_arw_var_rad2ps, p.gyro_rrw_var_rad2ps3)
-                else:
-                    q, P = self._propagate(q, beta, P, w_m, dt, bias_var)
+                q, P = self._propagate(q, beta, P, w_m, t_k - t_prev, bias_var)
                 t_prev = t_k
             if kind == "end":
                 break
